@@ -1,0 +1,1 @@
+"""Quadrotor specifics: references, loop definitions, the thrust/attitude cascade, behaviour policies."""
