@@ -1,0 +1,149 @@
+"""Pure safety logic of the streamer: saturation, stop reasons, watchdog, geofence.
+
+Nothing here reads a clock or a socket: ages and modes come in as values.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ddpi_mav.errors import ConfigError
+from ddpi_mav.quad.cascade import GRAVITY_M_S2
+
+FloatArray = NDArray[np.float64]
+Vec3 = tuple[float, float, float]
+
+
+class StopReason(enum.Enum):
+    """Why a flight ended (logged by name in the last ``/ddpi/event``)."""
+
+    DURATION_ELAPSED = "duration elapsed"
+    LINK_LOST = "no heartbeat from the autopilot"
+    STALE_STATE = "telemetry stopped or fell behind"
+    OFFBOARD_REJECTED = "the autopilot refused OFFBOARD"
+    OFFBOARD_LEFT = "the vehicle left OFFBOARD (pilot or failsafe took over)"
+    USER_ABORT = "stopped by the user"
+    GEOFENCE = "the vehicle left the geofence box"
+    ARM_REJECTED = "the autopilot refused to arm"
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Set-point limits: tilt (rad), thrust range (0..1), |torque| per axis (normalised)."""
+
+    tilt_max_rad: float = math.radians(35.0)
+    thrust_min: float = 0.0
+    thrust_max: float = 1.0
+    torque_max: Vec3 = (0.5, 0.5, 0.3)
+    min_vertical_fraction: float = 0.2  # keep at least this fraction of g of upward specific thrust
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.tilt_max_rad <= math.pi / 2:
+            raise ConfigError(f"tilt limit must be in (0, 90] deg, got {math.degrees(self.tilt_max_rad):g} deg")
+        if not 0.0 <= self.thrust_min < self.thrust_max <= 1.0:
+            raise ConfigError(f"thrust limits must satisfy 0 <= min < max <= 1, got {self.thrust_min}, {self.thrust_max}")
+        if any(not 0.0 < t <= 1.0 for t in self.torque_max):
+            raise ConfigError(f"torque limits must be in (0, 1], got {self.torque_max}")
+
+    def describe(self) -> dict:
+        return {
+            "tilt_max_deg": math.degrees(self.tilt_max_rad),
+            "thrust_min": self.thrust_min,
+            "thrust_max": self.thrust_max,
+            "torque_max": list(self.torque_max),
+        }
+
+
+def limit_tilt(u_p_ned_m_s2: ArrayLike, limits: Limits, gravity_m_s2: float = GRAVITY_M_S2) -> FloatArray:
+    """``u_p`` (…, 3) changed as little as needed so the thrust axis tilts at most ``tilt_max_rad``.
+
+    The vertical part has priority (as in PX4's position controller): the upward specific
+    thrust ``g - u_d`` is kept at least ``min_vertical_fraction * g``, then the horizontal part is
+    scaled down to ``tan(tilt_max) * (g - u_d)``.
+    """
+    u = np.array(u_p_ned_m_s2, dtype=float)
+    spec_z = np.maximum(gravity_m_s2 - u[..., 2], limits.min_vertical_fraction * gravity_m_s2)
+    horiz = np.linalg.norm(u[..., :2], axis=-1)
+    max_h = math.tan(min(limits.tilt_max_rad, math.radians(89.9))) * spec_z
+    scale = np.where(horiz > max_h, max_h / np.where(horiz > 0, horiz, 1.0), 1.0)
+    u[..., :2] *= scale[..., None]
+    u[..., 2] = gravity_m_s2 - spec_z
+    return u
+
+
+def clip_thrust(thrust: ArrayLike, limits: Limits) -> FloatArray:
+    """Normalised thrust clipped to ``[thrust_min, thrust_max]``."""
+    return np.clip(np.asarray(thrust, dtype=float), limits.thrust_min, limits.thrust_max)
+
+
+def clip_torque(torque: ArrayLike, limits: Limits) -> FloatArray:
+    """Normalised torques (…, 3) clipped per axis to ``±torque_max``."""
+    cap = np.asarray(limits.torque_max, dtype=float)
+    return np.clip(np.asarray(torque, dtype=float), -cap, cap)
+
+
+@dataclass(frozen=True)
+class Watchdog:
+    """Link and telemetry thresholds (s). ``link_loss_s`` and ``stale_wall_s`` are wall time."""
+
+    link_loss_s: float = 1.5
+    stale_wall_s: float = 0.5
+    stale_vehicle_s: float = 0.5
+
+    def check(
+        self, heartbeat_age_s: float, telemetry_age_wall_s: float, state_age_vehicle_s: float
+    ) -> StopReason | None:
+        """LINK_LOST, STALE_STATE or None.
+
+        Telemetry that stops together with the heartbeats is a lost link, not stale state: it is
+        STALE_STATE only if a heartbeat arrived after the last telemetry (the autopilot is alive
+        but not streaming), or the state lags the vehicle clock by more than ``stale_vehicle_s``.
+        """
+        if heartbeat_age_s > self.link_loss_s:
+            return StopReason.LINK_LOST
+        if telemetry_age_wall_s > self.stale_wall_s and heartbeat_age_s < telemetry_age_wall_s:
+            return StopReason.STALE_STATE
+        if state_age_vehicle_s > self.stale_vehicle_s:
+            return StopReason.STALE_STATE
+        return None
+
+    def describe(self) -> dict:
+        return {"link_loss_s": self.link_loss_s, "stale_wall_s": self.stale_wall_s, "stale_vehicle_s": self.stale_vehicle_s}
+
+
+def check_mode(offboard_engaged: bool, mode: str | None, armed: bool | None) -> StopReason | None:
+    """OFFBOARD_LEFT once OFFBOARD was seen and the heartbeat shows another mode or disarmed."""
+    if offboard_engaged and (mode != "OFFBOARD" or armed is False):
+        return StopReason.OFFBOARD_LEFT
+    return None
+
+
+@dataclass(frozen=True)
+class Geofence:
+    """Axis-aligned NED box (m); positions outside it stop the flight with GEOFENCE."""
+
+    min_ned_m: Vec3
+    max_ned_m: Vec3
+
+    def __post_init__(self) -> None:
+        if any(lo >= hi for lo, hi in zip(self.min_ned_m, self.max_ned_m)):
+            raise ConfigError(f"geofence box is empty: min {self.min_ned_m}, max {self.max_ned_m}")
+
+    def contains(self, p_ned_m: ArrayLike) -> bool:
+        p = np.asarray(p_ned_m, dtype=float)
+        return bool(np.all(p >= self.min_ned_m) and np.all(p <= self.max_ned_m))
+
+    @classmethod
+    def around(cls, points_ned_m: ArrayLike, margin_m: float) -> "Geofence":
+        """The bounding box of ``points_ned_m`` (N, 3) grown by ``margin_m`` on every side."""
+        pts = np.asarray(points_ned_m, dtype=float).reshape(-1, 3)
+        lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
+        return cls(tuple(float(x) for x in lo), tuple(float(x) for x in hi))
+
+    def describe(self) -> dict:
+        return {"min_ned_m": list(self.min_ned_m), "max_ned_m": list(self.max_ned_m)}

@@ -1,0 +1,190 @@
+"""Behaviour policy (PD on position and attitude), exploration signals, and the policy protocol.
+
+A policy maps loop states to loop inputs; the streamer turns them into set-points:
+
+- position loop: ``x_p = [pn, vn, pe, ve, pd, vd]`` and its reference ``x_pd`` (plus the
+  reference acceleration) -> ``u_p``, an NED acceleration in m/s^2, which
+  :func:`ddpi_mav.quad.cascade.thrust_attitude_from_accel` turns into thrust and attitude with
+  the policy's ``hover_thrust``;
+- attitude loop (``--inner torque``): ``x_a = [phi, phidot, theta, thetadot, psi, psidot]`` and
+  its reference -> three normalised torques (SET_ACTUATOR_CONTROL_TARGET controls[0..2]).
+
+Exploration is separate from the policy (``collect`` adds it, ``fly`` does not): the seed's
+``sum_{m=1}^{M} a sin(w_m t)`` per axis, ``w_m`` drawn uniformly in a band, seeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ddpi_mav.errors import ConfigError
+from ddpi_mav.frames import wrap_pi
+
+FloatArray = NDArray[np.float64]
+Pair = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the streamer flies. Arrays are float64; no I/O, no clocks.
+
+    ``hover_thrust`` (0..1) is the normalised thrust that balances gravity, used to map ``u_p``
+    to thrust; ``describe()`` is JSON-ready and goes into the flight log metadata.
+    """
+
+    hover_thrust: float
+
+    def position_input(self, x_p: FloatArray, x_pd: FloatArray, a_d_ned_m_s2: FloatArray) -> FloatArray:
+        """``u_p`` (3,), NED m/s^2, from the position state (6,), its reference (6,) and a_d (3,)."""
+
+    def attitude_input(self, x_a: FloatArray, x_ad: FloatArray) -> FloatArray:
+        """Normalised torques (3,) from the attitude state (6,) and its reference (6,)."""
+
+    def describe(self) -> dict:
+        """Parameters for the log metadata."""
+
+
+def _axis_errors(x: FloatArray, x_d: FloatArray, wrap: bool) -> tuple[FloatArray, FloatArray]:
+    """Per-axis (value, rate) errors ``x_d - x`` from interleaved states (…, 6)."""
+    e = np.asarray(x_d, float) - np.asarray(x, float)
+    e_val, e_rate = e[..., 0::2], e[..., 1::2]
+    return (wrap_pi(e_val) if wrap else e_val), e_rate
+
+
+@dataclass(frozen=True)
+class PositionPD:
+    """``u_p = a_d + kp (p_d - p) + kd (v_d - v)`` per NED axis; gains in 1/s^2 and 1/s."""
+
+    kp_1_s2: float = 4.0
+    kd_1_s: float = 4.0
+
+    def __call__(self, x_p: FloatArray, x_pd: FloatArray, a_d: FloatArray) -> FloatArray:
+        e_p, e_v = _axis_errors(x_p, x_pd, wrap=False)
+        return np.asarray(a_d, float) + self.kp_1_s2 * e_p + self.kd_1_s * e_v
+
+
+@dataclass(frozen=True)
+class AttitudePD:
+    """Normalised torque ``kp (angle_d - angle) + kd (rate_d - rate)`` per axis (roll, pitch, yaw).
+
+    Gains per axis, in normalised torque per rad and per rad/s; angle errors wrapped to [-pi, pi).
+    """
+
+    kp: Vec3 = (0.5, 0.5, 0.3)
+    kd: Vec3 = (0.08, 0.08, 0.06)
+
+    def __call__(self, x_a: FloatArray, x_ad: FloatArray) -> FloatArray:
+        e_a, e_r = _axis_errors(x_a, x_ad, wrap=True)
+        return np.asarray(self.kp, float) * e_a + np.asarray(self.kd, float) * e_r
+
+
+@dataclass(frozen=True)
+class BehaviourPolicy:
+    """PD position loop and PD attitude loop: the stabilising behaviour policy."""
+
+    position: PositionPD = field(default_factory=PositionPD)
+    attitude: AttitudePD = field(default_factory=AttitudePD)
+    hover_thrust: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.hover_thrust < 1.0:
+            raise ConfigError(f"hover thrust must be in (0, 1), got {self.hover_thrust}")
+
+    def position_input(self, x_p, x_pd, a_d_ned_m_s2):
+        return self.position(x_p, x_pd, a_d_ned_m_s2)
+
+    def attitude_input(self, x_a, x_ad):
+        return self.attitude(x_a, x_ad)
+
+    def describe(self) -> dict:
+        return {
+            "kind": "pd",
+            "hover_thrust": self.hover_thrust,
+            "position": {"kp_1_s2": self.position.kp_1_s2, "kd_1_s": self.position.kd_1_s},
+            "attitude": {"kp": list(self.attitude.kp), "kd": list(self.attitude.kd)},
+        }
+
+
+@dataclass(frozen=True)
+class SumOfSines:
+    """Per-axis exploration ``sum_{m=1}^{count} amplitude * sin(w_m t)``, ``w_m ~ U(band)`` (rad/s).
+
+    Frequencies are drawn once from ``numpy.random.default_rng(seed)`` (independently per
+    axis); the signal is zero at ``t = 0``. Its RMS per axis is about ``amplitude * sqrt(count / 2)``.
+    """
+
+    amplitude: float
+    count: int
+    band_rad_s: Pair = (0.5, 20.0)
+    seed: int = 0
+    dim: int = 3
+    omega_rad_s: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        lo, hi = self.band_rad_s
+        if self.amplitude < 0 or self.count < 0:
+            raise ConfigError(f"exploration amplitude and count must be >= 0, got {self.amplitude}, {self.count}")
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"exploration band must satisfy 0 <= low <= high, got {self.band_rad_s} rad/s")
+        omega = np.random.default_rng(self.seed).uniform(lo, hi, size=(self.dim, self.count))
+        object.__setattr__(self, "omega_rad_s", omega)
+
+    def __call__(self, t_s: ArrayLike) -> FloatArray:
+        """Signal values, shape ``t.shape + (dim,)``."""
+        t = np.asarray(t_s, dtype=float)
+        phase = t[..., None, None] * self.omega_rad_s  # (..., dim, count)
+        return self.amplitude * np.sin(phase).sum(axis=-1)
+
+    def derivative(self, t_s: ArrayLike) -> FloatArray:
+        """Time derivative of the signal, shape ``t.shape + (dim,)``."""
+        t = np.asarray(t_s, dtype=float)
+        return self.amplitude * (self.omega_rad_s * np.cos(t[..., None, None] * self.omega_rad_s)).sum(axis=-1)
+
+    def rms(self) -> float:
+        """Expected RMS per axis, ``amplitude * sqrt(count / 2)``."""
+        return float(self.amplitude * np.sqrt(self.count / 2.0))
+
+    def describe(self) -> dict:
+        return {
+            "form": "sum a sin(w_m t)",
+            "amplitude": self.amplitude,
+            "count": self.count,
+            "band_rad_s": list(self.band_rad_s),
+            "seed": self.seed,
+            "omega_rad_s": self.omega_rad_s.round(9).tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class Exploration:
+    """Exploration added to the position input (m/s^2) and the attitude input (normalised torque)."""
+
+    position: SumOfSines | None = None
+    attitude: SumOfSines | None = None
+
+    def position_at(self, t_s: float) -> FloatArray:
+        return np.zeros(3) if self.position is None else self.position(t_s)
+
+    def attitude_at(self, t_s: float) -> FloatArray:
+        return np.zeros(3) if self.attitude is None else self.attitude(t_s)
+
+    def describe(self) -> dict:
+        return {
+            "position": None if self.position is None else self.position.describe(),
+            "attitude": None if self.attitude is None else self.attitude.describe(),
+        }
+
+
+def make_exploration(
+    pos_amp: float, att_amp: float, count: int, band_rad_s: Pair, seed: int, att_count: int | None = None
+) -> Exploration:
+    """Exploration with independent, seeded frequencies per loop (seeds ``seed`` and ``seed + 1``)."""
+    pos = SumOfSines(pos_amp, count, band_rad_s, seed) if pos_amp > 0 and count > 0 else None
+    n_att = count if att_count is None else att_count
+    att = SumOfSines(att_amp, n_att, band_rad_s, seed + 1) if att_amp > 0 and n_att > 0 else None
+    return Exploration(pos, att)

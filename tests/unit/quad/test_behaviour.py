@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+
+from ddpi_mav.errors import ConfigError
+from ddpi_mav.quad import behaviour as bh
+from ddpi_mav.quad import reference as ref
+
+
+def test_position_pd_on_a_double_integrator_tracks_the_spiral():
+    """True plant pdd = u_p (what the cascade realises exactly); PD with feed-forward converges."""
+    pd = bh.PositionPD(kp_1_s2=4.0, kd_1_s=4.0)
+    spiral = ref.Spiral(origin_ned_m=(0.0, 0.0, -2.5))
+    p, v, dt = np.array([0.0, 0.0, -2.5]), np.zeros(3), 0.01
+    errors = []
+    for k in range(2000):
+        r = spiral(k * dt)
+        x_p = np.stack([p, v], axis=-1).reshape(-1)
+        u = pd(x_p, r.x_d(), r.a_ned_m_s2)
+        v = v + u * dt
+        p = p + v * dt
+        errors.append(np.linalg.norm(p - spiral((k + 1) * dt).p_ned_m))
+    assert errors[0] > 1.0  # starts 2 m away
+    assert max(errors[-500:]) < 0.01
+
+
+def test_attitude_pd_wraps_yaw_error():
+    pd = bh.AttitudePD(kp=(1.0, 1.0, 1.0), kd=(0.0, 0.0, 0.0))
+    x = np.array([0, 0, 0, 0, np.pi - 0.1, 0.0])
+    x_d = np.array([0, 0, 0, 0, -np.pi + 0.1, 0.0])
+    np.testing.assert_allclose(pd(x, x_d), [0.0, 0.0, 0.2], atol=1e-12)  # the short way round
+
+
+def test_behaviour_policy_satisfies_the_protocol_and_describes_itself():
+    policy = bh.BehaviourPolicy(hover_thrust=0.45)
+    assert isinstance(policy, bh.Policy)
+    desc = policy.describe()
+    assert desc["kind"] == "pd" and desc["hover_thrust"] == 0.45 and desc["position"]["kp_1_s2"] == 4.0
+    with pytest.raises(ConfigError, match="hover thrust"):
+        bh.BehaviourPolicy(hover_thrust=1.2)
+
+
+def test_sum_of_sines_is_seeded_in_band_and_has_the_stated_rms():
+    a = bh.SumOfSines(amplitude=0.1, count=40, band_rad_s=(1.0, 10.0), seed=7)
+    b = bh.SumOfSines(amplitude=0.1, count=40, band_rad_s=(1.0, 10.0), seed=7)
+    c = bh.SumOfSines(amplitude=0.1, count=40, band_rad_s=(1.0, 10.0), seed=8)
+    np.testing.assert_array_equal(a.omega_rad_s, b.omega_rad_s)
+    assert not np.array_equal(a.omega_rad_s, c.omega_rad_s)
+    assert a.omega_rad_s.shape == (3, 40) and a.omega_rad_s.min() >= 1.0 and a.omega_rad_s.max() <= 10.0
+    t = np.arange(0.0, 600.0, 0.01)
+    x = a(t)
+    assert x.shape == (t.size, 3)
+    np.testing.assert_allclose(a(0.0), 0.0)
+    np.testing.assert_allclose(np.sqrt(np.mean(x**2, axis=0)), a.rms(), rtol=0.1)
+    # against an explicit double loop
+    w = a.omega_rad_s
+    explicit = [sum(0.1 * np.sin(w[i, m] * 1.234) for m in range(40)) for i in range(3)]
+    np.testing.assert_allclose(a(1.234), explicit, rtol=1e-12)
+
+
+def test_sum_of_sines_derivative_matches_finite_difference():
+    s = bh.SumOfSines(amplitude=0.3, count=5, band_rad_s=(0.5, 3.0), seed=1)
+    t, h = np.linspace(0, 5, 50), 1e-6
+    np.testing.assert_allclose((s(t + h) - s(t - h)) / (2 * h), s.derivative(t), atol=1e-5)
+
+
+def test_make_exploration_uses_independent_seeds_and_can_be_off():
+    e = bh.make_exploration(0.2, 0.01, 10, (0.5, 5.0), seed=3)
+    assert e.position.amplitude == 0.2 and e.attitude.amplitude == 0.01
+    assert not np.array_equal(e.position.omega_rad_s, e.attitude.omega_rad_s)
+    off = bh.make_exploration(0.0, 0.0, 10, (0.5, 5.0), seed=3)
+    assert off.position is None and off.attitude is None
+    np.testing.assert_array_equal(off.position_at(1.0), np.zeros(3))
+    assert off.describe() == {"position": None, "attitude": None}
+    with pytest.raises(ConfigError, match="band"):
+        bh.SumOfSines(0.1, 3, band_rad_s=(5.0, 1.0))
