@@ -1,0 +1,165 @@
+"""Flight-log topics, their JSON Schemas, and the fast MAVLink -> JSON field encoding (pure).
+
+Every ``/vehicle/*`` message carries its MAVLink fields under their MAVLink names (vectors
+such as ``q`` or ``controls`` as JSON lists, ``char[]`` as strings) plus ``t_boot_s``: the
+message's own ``time_boot_ms``/``time_usec`` in seconds, or, for messages without a boot
+timestamp (HEARTBEAT, SYS_STATUS, ...), the receiver's vehicle-clock estimate at reception
+(``null`` when there is none yet). Non-finite floats are written as ``null`` (strict JSON).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import operator
+from collections.abc import Callable
+from typing import Any
+
+from ddpi_mav.link.codec import boot_time_getter, message_fields
+
+MESSAGE_ENCODING = "json"
+SCHEMA_ENCODING = "jsonschema"
+METADATA_NAME = "ddpi"
+
+#: MAVLink message name -> topic; any other message goes to ``/vehicle/<lowercase name>``
+VEHICLE_TOPICS: dict[str, str] = {
+    "HEARTBEAT": "/vehicle/heartbeat",
+    "ATTITUDE": "/vehicle/attitude",
+    "ATTITUDE_QUATERNION": "/vehicle/attitude_quaternion",
+    "LOCAL_POSITION_NED": "/vehicle/local_position",
+    "GLOBAL_POSITION_INT": "/vehicle/global_position",
+    "ATTITUDE_TARGET": "/vehicle/attitude_target",
+    "ACTUATOR_CONTROL_TARGET": "/vehicle/actuator_control_target",
+    "SYS_STATUS": "/vehicle/status",
+    "EXTENDED_SYS_STATE": "/vehicle/extended_state",
+    "HOME_POSITION": "/vehicle/home",
+}
+SETPOINT_TOPIC = "/ddpi/setpoint"
+REFERENCE_TOPIC = "/ddpi/reference"
+EXCITATION_TOPIC = "/ddpi/excitation"
+EVENT_TOPIC = "/ddpi/event"
+
+_NUM = {"type": ["number", "null"]}
+_INT = {"type": "integer"}
+_STR = {"type": "string"}
+_T_BOOT = {"type": ["number", "null"], "description": "vehicle boot time [s]"}
+
+
+def _vec(n: int, description: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {"type": ["array", "null"], "items": _NUM, "minItems": n, "maxItems": n}
+    if description:
+        out["description"] = description
+    return out
+
+
+def _object(title: str, properties: dict[str, Any], required: list[str]) -> dict[str, Any]:
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title, "type": "object",
+            "properties": properties, "required": required}
+
+
+DDPI_SCHEMAS: dict[str, dict[str, Any]] = {
+    SETPOINT_TOPIC: _object("ddpi.Setpoint", {
+        "t_boot_s": _T_BOOT, "t_send_ns": _INT, "kind": {"type": "string", "enum": ["attitude", "actuator"]},
+        "q_wxyz": _vec(4, "attitude set-point, body FRD -> NED"), "thrust": _NUM,
+        "torque": _vec(3, "normalised roll/pitch/yaw torque -1..1"), "mode": _STR,
+    }, ["t_boot_s", "t_send_ns", "kind", "thrust"]),
+    REFERENCE_TOPIC: _object("ddpi.Reference", {
+        "t_boot_s": _T_BOOT, "p_ned_m": _vec(3), "v_ned_m_s": _vec(3), "a_ned_m_s2": _vec(3),
+        "euler_d_rad": _vec(3), "euler_rate_d_rad_s": _vec(3),
+    }, ["t_boot_s"]),
+    EXCITATION_TOPIC: _object("ddpi.Excitation", {
+        "t_boot_s": _T_BOOT, "loop": {"type": "string", "enum": ["position", "attitude"]},
+        "value": {"type": "array", "items": _NUM},
+    }, ["t_boot_s", "loop", "value"]),
+    EVENT_TOPIC: _object("ddpi.Event", {
+        "t_boot_s": _T_BOOT, "event": _STR, "stop_reason": {"type": ["string", "null"]},
+    }, ["t_boot_s", "event"]),
+}
+
+
+def vehicle_topic(msg_name: str) -> str:
+    """Topic of a MAVLink message name."""
+    return VEHICLE_TOPICS.get(msg_name) or f"/vehicle/{msg_name.lower()}"
+
+
+def ddpi_schema(topic: str) -> dict[str, Any]:
+    """JSON Schema of a ``/ddpi/*`` (or any non-MAVLink) topic; permissive for unknown topics."""
+    schema = DDPI_SCHEMAS.get(topic)
+    if schema is None:
+        name = "ddpi." + "".join(p.capitalize() for p in topic.strip("/").replace("/", "_").split("_"))
+        schema = _object(name, {"t_boot_s": _T_BOOT}, [])
+    return schema
+
+
+def mavlink_schema(msg_cls: type) -> dict[str, Any]:
+    """JSON Schema of one MAVLink message class (fields in XML order, units in descriptions)."""
+    props: dict[str, Any] = {}
+    for f in message_fields(msg_cls):
+        if f.c_type == "char":
+            prop: dict[str, Any] = {"type": "string"}
+        else:
+            item = _NUM if f.c_type in ("float", "double") else _INT
+            prop = dict(item) if f.array_length == 0 else {"type": "array", "items": item,
+                                                            "maxItems": f.array_length}
+        prop["description"] = f"{f.c_type}" + (f" [{f.units}]" if f.units else "")
+        props[f.name] = prop
+    props["t_boot_s"] = _T_BOOT
+    return _object(f"mavlink.{msg_cls.msgname}", props, list(props))
+
+
+def schema_bytes(schema: dict[str, Any]) -> bytes:
+    """Compact UTF-8 JSON of a schema, as stored in the MCAP Schema record."""
+    return json.dumps(schema, separators=(",", ":")).encode()
+
+
+# -- encoding --------------------------------------------------------------------------------
+def _default(value: Any) -> Any:
+    tolist = getattr(value, "tolist", None)  # numpy arrays and scalars
+    if tolist is not None:
+        return tolist()
+    if isinstance(value, (bytes, bytearray)):
+        return value.decode("utf-8", errors="backslashreplace")
+    if isinstance(value, (tuple, set, frozenset)):
+        return list(value)
+    raise TypeError(f"cannot log a value of type {type(value).__name__}")
+
+
+_ENCODER = json.JSONEncoder(separators=(",", ":"), default=_default, allow_nan=True)
+_encode = _ENCODER.encode
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    tolist = getattr(value, "tolist", None)
+    return _finite(tolist()) if tolist is not None else value
+
+
+def encode_fields(fields: dict[str, Any]) -> bytes:
+    """Strict-JSON bytes of a field dict (NaN/inf -> null, numpy values converted)."""
+    text = _encode(fields)
+    if "NaN" in text or "Infinity" in text:
+        text = _encode(_finite(fields))
+    return text.encode()
+
+
+def message_encoder(msg_cls: type) -> Callable[[Any, float | None], bytes]:
+    """A fast encoder ``(msg, t_boot_s) -> JSON bytes`` for one MAVLink message class."""
+    names = tuple(msg_cls.fieldnames)
+    get = operator.attrgetter(*names) if len(names) > 1 else None
+
+    if get is None:
+        (only,) = names
+        def encode_one(msg: Any, t_boot_s: float | None) -> bytes:
+            return encode_fields({only: getattr(msg, only), "t_boot_s": t_boot_s})
+        return encode_one
+
+    def encode(msg: Any, t_boot_s: float | None) -> bytes:
+        fields = dict(zip(names, get(msg)))
+        fields["t_boot_s"] = t_boot_s
+        return encode_fields(fields)
+    return encode

@@ -1,0 +1,206 @@
+"""Sans-I/O MAVLink codec: bytes in, pymavlink message objects out; messages in, bytes out.
+
+The only module of ``ddpi_mav`` that imports pymavlink (its generated v2 ``common`` dialect,
+never ``mavutil``). Parsing is robust: bad CRCs, bad prefixes, truncated frames and bad
+signatures are counted in :attr:`MavlinkCodec.bad_frames` and dropped, never raised.
+MAVLink 1 and 2 frames are both accepted; output is MAVLink 2 (signed when a key is set).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import common as dialect
+
+from ddpi_mav.errors import ConfigError
+
+MAVLinkMessage = dialect.MAVLink_message
+_BAD = dialect.MAVLink_bad_data
+_UNKNOWN = dialect.MAVLink_unknown
+_SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z, MAVLink 2 signing epoch
+#: PX4's unsigned whitelist (newest PX4 also lets HEARTBEAT through unsigned; PX4_CONTRACT §7)
+PX4_UNSIGNED_WHITELIST = frozenset({dialect.MAVLINK_MSG_ID_HEARTBEAT, dialect.MAVLINK_MSG_ID_RADIO_STATUS,
+                                    dialect.MAVLINK_MSG_ID_ADSB_VEHICLE, dialect.MAVLINK_MSG_ID_COLLISION})
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """One MAVLink field: name, C type (``float``, ``uint32_t``, ``char``...), array length (0 = scalar), units."""
+
+    name: str
+    c_type: str
+    array_length: int
+    units: str
+
+
+class MavlinkCodec:
+    """MAVLink 2 framing for one local identity (``src_system``/``src_component``).
+
+    Parameters
+    ----------
+    src_system, src_component : int
+        Our ids in outgoing frames (245/190 = a MAVSDK-like ground station).
+    signing_key : bytes, optional
+        32-byte MAVLink 2 secret key; outgoing frames are signed and incoming ones checked.
+    allow_unsigned : iterable of int, optional
+        Message ids accepted unsigned when a key is set (default: PX4's whitelist).
+    link_id : int
+        Signing link id (0..255).
+    """
+
+    def __init__(self, src_system: int = 245, src_component: int = 190, *, signing_key: bytes | None = None,
+                 allow_unsigned: Iterable[int] | None = None, link_id: int = 0) -> None:
+        self.mav = dialect.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.mav.robust_parsing = True
+        self.bad_frames = 0          #: frames dropped: bad CRC/prefix/length/signature, truncated
+        self.unknown_frames = 0      #: well-formed frames of message ids this dialect does not know
+        self.frames_received = 0     #: good frames decoded
+        self.bytes_received = 0
+        self.last_bad_reason = ""
+        if signing_key is not None:
+            self.enable_signing(signing_key, allow_unsigned=allow_unsigned, link_id=link_id)
+
+    # -- receiving ---------------------------------------------------------------------------
+    def feed(self, data: bytes, datagram: bool = False) -> list[Any]:
+        """Parse ``data``; return the good messages (bad and unknown frames only counted).
+
+        With ``datagram=True`` a frame left incomplete at the end of ``data`` is dropped (and
+        counted) instead of being spliced with the next datagram, as UDP frames never span
+        datagrams; that keeps one truncated frame from costing the next good one.
+        """
+        self.bytes_received += len(data)
+        parsed = self.mav.parse_buffer(data)
+        if datagram and self.mav.buf_len() > 0:
+            self._reset_parser()
+            self.bad_frames += 1
+            self.last_bad_reason = "truncated frame at end of datagram"
+        if not parsed:
+            return []
+        good = []
+        for msg in parsed:
+            if isinstance(msg, _BAD):
+                self.bad_frames += 1
+                self.last_bad_reason = msg.reason
+            elif isinstance(msg, _UNKNOWN):
+                self.unknown_frames += 1
+            else:
+                good.append(msg)
+        self.frames_received += len(good)
+        return good
+
+    def _reset_parser(self) -> None:
+        self.mav.buf = bytearray()
+        self.mav.buf_index = 0
+        self.mav.expected_length = dialect.HEADER_LEN_V1 + 2
+
+    # -- sending -----------------------------------------------------------------------------
+    def encode(self, msg: Any, force_mavlink1: bool = False) -> bytes:
+        """Frame ``msg`` (built with ``self.mav.*_encode``) with our ids and the next sequence number."""
+        buf = msg.pack(self.mav, force_mavlink1=force_mavlink1)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.mav.total_packets_sent += 1
+        return buf
+
+    # -- signing -----------------------------------------------------------------------------
+    def enable_signing(self, key: bytes, *, allow_unsigned: Iterable[int] | None = None, link_id: int = 0,
+                       sign_outgoing: bool = True) -> None:
+        """Sign outgoing frames with ``key`` and accept only signed frames (plus ``allow_unsigned`` ids)."""
+        if len(key) != 32:
+            raise ConfigError(f"a MAVLink signing key has 32 bytes, got {len(key)}")
+        allowed = PX4_UNSIGNED_WHITELIST if allow_unsigned is None else frozenset(allow_unsigned)
+        signing = self.mav.signing
+        signing.secret_key = bytes(key)
+        signing.sign_outgoing = sign_outgoing
+        signing.link_id = int(link_id) & 0xFF
+        signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 1e5)
+        signing.allow_unsigned_callback = _allow_ids(allowed)
+
+    def signing_stats(self) -> dict[str, int]:
+        """Counters of the signing layer (good/bad signatures, unsigned accepted/rejected)."""
+        s = self.mav.signing
+        return {"signed": s.sig_count, "good": s.goodsig_count, "bad": s.badsig_count,
+                "unsigned_accepted": s.unsigned_count, "rejected": s.reject_count}
+
+
+def _allow_ids(allowed: frozenset[int]) -> Callable[[Any, int], bool]:
+    def allow(_mav: Any, msg_id: int) -> bool:
+        return msg_id in allowed
+    return allow
+
+
+def load_signing_key(path: str | Path) -> bytes:
+    """Read a 32-byte signing key from a file.
+
+    Accepted: 32 raw bytes; PX4's 40-byte ``mavlink-signing-key.bin`` (key + 8-byte timestamp);
+    64 hex digits; or any other text, taken as a passphrase and hashed with SHA-256 (as
+    MAVProxy's ``signing setup PASSPHRASE``).
+    """
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as error:
+        raise ConfigError(f"cannot read signing key file {str(path)!r}: {error.strerror or error}") from None
+    if len(raw) in (32, 40):
+        return raw[:32]
+    text = raw.decode("utf-8", errors="strict").strip() if _is_text(raw) else ""
+    if len(text) == 64 and all(c in "0123456789abcdefABCDEF" for c in text):
+        return bytes.fromhex(text)
+    if text:
+        return hashlib.sha256(text.encode()).digest()
+    raise ConfigError(f"signing key file {str(path)!r} holds {len(raw)} bytes; expected 32 raw bytes, "
+                      "64 hex digits or a passphrase")
+
+
+def _is_text(raw: bytes) -> bool:
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
+# -- message metadata (pure; used by the flight log schema) ---------------------------------
+def message_class(name_or_id: str | int) -> type:
+    """The pymavlink message class of a name (``"ATTITUDE"``) or id; ConfigError if unknown."""
+    if isinstance(name_or_id, int):
+        cls = dialect.mavlink_map.get(name_or_id)
+    else:
+        cls = getattr(dialect, f"MAVLink_{name_or_id.lower()}_message", None)
+    if cls is None:
+        raise ConfigError(f"unknown MAVLink message {name_or_id!r}")
+    return cls
+
+
+def message_fields(cls_or_msg: Any) -> list[FieldSpec]:
+    """The fields of a message class (or instance) in MAVLink XML order."""
+    cls = cls_or_msg if isinstance(cls_or_msg, type) else type(cls_or_msg)
+    units = cls.fieldunits_by_name
+    return [FieldSpec(n, t, a, units.get(n, ""))
+            for n, t, a in zip(cls.fieldnames, cls.fieldtypes, cls.array_lengths)]
+
+
+def message_id(name: str) -> int:
+    """MAVLink message id of a message name; ConfigError if unknown."""
+    return int(message_class(name).id)
+
+
+def boot_time_getter(msg_cls: type) -> Callable[[Any], float | None]:
+    """A function returning a message's own vehicle boot time in s (None if it carries none).
+
+    ``time_boot_ms`` counts; ``time_usec`` counts when it looks like boot time (below ~31.7
+    years; larger values are UNIX time, as the MAVLink field docs allow).
+    """
+    names = msg_cls.fieldnames
+    if "time_boot_ms" in names:
+        return lambda m: m.time_boot_ms * 1e-3
+    if "time_usec" in names:
+        return lambda m: m.time_usec * 1e-6 if m.time_usec < 1_000_000_000_000_000 else None
+    return _no_boot_time
+
+
+def _no_boot_time(_msg: Any) -> None:
+    return None

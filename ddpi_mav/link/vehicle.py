@@ -1,0 +1,394 @@
+"""Vehicle: an asyncio handle on one PX4 autopilot over MAVLink/UDP.
+
+>>> async with await Vehicle.connect("udpin://127.0.0.1:14540") as vehicle:   # doctest: +SKIP
+...     await vehicle.arm(); await vehicle.set_mode("OFFBOARD")
+
+It waits for the autopilot heartbeat, tracks arming, PX4 mode and link loss, matches command
+ACKs (0.5 s x 4 sends), requests message rates, estimates the vehicle clock (TIMESYNC plus
+message timestamps; any clock rate), counts loss per sender and optionally signs (MAVLink 2).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ddpi_mav.errors import CommandError, LinkError, NoHeartbeatError
+from ddpi_mav.link import telemetry as tm
+from ddpi_mav.link.clock import VehicleClock
+from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, dialect, load_signing_key, message_id
+from ddpi_mav.link.command import CommandSender, result_name
+from ddpi_mav.link.px4_modes import canonical_mode_name, main_sub_of
+from ddpi_mav.link.seqstats import SequenceTracker
+from ddpi_mav.link.udp import UdpLink
+from ddpi_mav.link.url import DEFAULT_URL, parse_url
+from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
+
+Listener = Callable[[Any, int], None]
+ACCEPTED = dialect.MAV_RESULT_ACCEPTED
+_TICK_S = 0.05
+
+
+class TelemetryTimeout(LinkError, TimeoutError):
+    """No telemetry newer than the requested vehicle time arrived in time."""
+
+
+class Vehicle:
+    """A MAVLink autopilot seen through one UDP endpoint; build it with :meth:`connect`.
+
+    Parameters (of :meth:`connect` and the constructor)
+    ----------
+    url : str
+        ``udpin://HOST:PORT``, ``udpout://HOST:PORT``, ``udp://:PORT`` or pymavlink style.
+    heartbeat_timeout_s : float
+        How long :meth:`connect` waits for the autopilot heartbeat (NoHeartbeatError after).
+    link_loss_s : float
+        Wall seconds without an autopilot heartbeat after which :attr:`link_lost` is set.
+    passive : bool
+        Send nothing unprompted (no heartbeats, TIMESYNC), except heartbeats on a ``udpout``
+        link until the vehicle is heard (so that it learns our address).
+    signing_key : bytes or path, optional
+        MAVLink 2 signing key (32 bytes, or a key file, see ``codec.load_signing_key``).
+    """
+
+    def __init__(self, url: str = DEFAULT_URL, *, link_loss_s: float = 3.0, src_system: int = 245,
+                 src_component: int = 190, passive: bool = False, heartbeat_hz: float = 1.0,
+                 timesync_hz: float = 2.0, target_system: int | None = None,
+                 signing_key: bytes | str | Path | None = None) -> None:
+        self.endpoint = parse_url(url)
+        key = signing_key if isinstance(signing_key, (bytes, type(None))) else load_signing_key(signing_key)
+        self.codec = MavlinkCodec(src_system, src_component, signing_key=key)
+        self.link_loss_s = float(link_loss_s)
+        self.passive = passive
+        self.heartbeat_hz = 0.0 if passive else heartbeat_hz
+        self.timesync_hz = 0.0 if passive else timesync_hz
+        self.target_system = target_system
+        self.clock = VehicleClock()
+        self.sysid: int | None = None
+        self.compid: int | None = None
+        self.attitude: AttitudeSample | None = None
+        self.position: PositionSample | None = None
+        self.heartbeat: HeartbeatSample | None = None
+        self.last_statustext = ""
+        self.link_lost = False
+        self.listener_errors: list[BaseException] = []
+        self._link: UdpLink | None = None
+        self._listeners: list[Listener] = []
+        self._latest: dict[str, tuple[Any, int]] = {}
+        self._latest_boot: dict[str, float] = {}
+        self._waiters: list[tuple[float, frozenset[str] | None, asyncio.Future]] = []
+        self._heard = asyncio.Event()
+        self._last_hb_mono: float | None = None
+        self._seq = SequenceTracker()
+        self._boot_of: dict[type, Callable[[Any], float | None]] = {}
+        self._timesync_out: dict[int, int] = {}
+        self._vt_last = -math.inf
+        self._tasks: list[asyncio.Task] = []
+        self.commands = CommandSender(self.codec.mav, self.send, (src_system, src_component))
+        self._handlers = {"HEARTBEAT": self._on_heartbeat, "ATTITUDE": self._on_attitude,
+                          "LOCAL_POSITION_NED": self._on_position, "COMMAND_ACK": self._on_ack,
+                          "TIMESYNC": self._on_timesync, "STATUSTEXT": self._on_statustext}
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    @classmethod
+    async def connect(cls, url: str = DEFAULT_URL, heartbeat_timeout_s: float = 10.0, link_loss_s: float = 3.0,
+                      **kwargs: Any) -> Vehicle:
+        """Open the link and wait for the autopilot heartbeat; NoHeartbeatError/LinkError on failure."""
+        vehicle = cls(url, link_loss_s=link_loss_s, **kwargs)
+        await vehicle.open()
+        try:
+            await vehicle.wait_heartbeat(heartbeat_timeout_s)
+        except BaseException:
+            await vehicle.close()
+            raise
+        return vehicle
+
+    async def open(self) -> None:
+        """Bind the UDP socket and start the background tasks (heartbeat, TIMESYNC, link watch)."""
+        self._link = await UdpLink.open(self.endpoint, self._on_datagram)
+        self._tasks.append(asyncio.get_running_loop().create_task(self._housekeeping()))
+
+    async def wait_heartbeat(self, timeout_s: float) -> None:
+        """Wait until an autopilot heartbeat identified :attr:`sysid`/:attr:`compid`."""
+        try:
+            await asyncio.wait_for(self._heard.wait(), timeout_s)
+        except asyncio.TimeoutError:
+            link = self._link
+            heard = f"{link.datagrams_received} datagrams, {self.codec.bad_frames} bad frames" if link else "nothing"
+            raise NoHeartbeatError(f"no autopilot heartbeat on {self.endpoint.url} within {timeout_s:g} s "
+                                   f"(received {heard})") from None
+
+    async def close(self) -> None:
+        """Stop the background tasks and close the socket (idempotent)."""
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            try:
+                await task
+            except (asyncio.CancelledError, Exception):  # noqa: BLE001 - shutting down
+                pass
+        self._tasks.clear()
+        if self._link is not None:
+            self._link.close()
+        for _after, _types, fut in self._waiters:
+            if not fut.done():
+                fut.set_exception(LinkError(f"link {self.endpoint.url} closed"))
+
+    async def __aenter__(self) -> Vehicle:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    @property
+    def local_address(self) -> tuple:
+        """``(host, port)`` our socket is bound to."""
+        if self._link is None:
+            raise LinkError("link not open")
+        return self._link.local_address
+
+    # -- state -----------------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        """Armed state from the last autopilot heartbeat."""
+        return bool(self.heartbeat and self.heartbeat.armed)
+
+    @property
+    def mode(self) -> str:
+        """PX4 mode name from the last autopilot heartbeat (``""`` before one)."""
+        return self.heartbeat.mode if self.heartbeat else ""
+
+    def heartbeat_age_s(self) -> float:
+        """Wall seconds since the last autopilot heartbeat (inf before the first)."""
+        return math.inf if self._last_hb_mono is None else time.monotonic() - self._last_hb_mono
+
+    def latest(self, msg_name: str) -> tuple[Any, int] | None:
+        """The last ``(message, t_recv_ns)`` of a type from the autopilot, or None."""
+        return self._latest.get(msg_name)
+
+    def vehicle_time_s(self, at_ns: int | None = None) -> float:
+        """Best estimate of the vehicle boot time (s) now (or at host time ``at_ns``); NaN before any sample.
+
+        Without ``at_ns`` the result never decreases between calls (until a vehicle reboot).
+        """
+        est = self.clock.estimate(time.time_ns() if at_ns is None else at_ns)
+        if est is None:
+            return math.nan
+        if at_ns is None:
+            est = max(est, self._vt_last)
+            self._vt_last = est
+        return est
+
+    async def wait_telemetry(self, after_t_boot_s: float, timeout_s: float = 1.0,
+                             msg_types: frozenset[str] | set[str] | tuple[str, ...] | None = None) -> float:
+        """Wait for an autopilot message stamped later than ``after_t_boot_s``; its ``t_boot_s``.
+
+        ``msg_types`` restricts the wait to some message names (e.g. ``{"ATTITUDE"}``). Returns at
+        once if one already arrived. TelemetryTimeout after ``timeout_s`` wall seconds.
+        """
+        types = frozenset(msg_types) if msg_types else None
+        latest = self._latest_time(types)
+        if latest is not None and latest > after_t_boot_s:
+            return latest
+        fut = asyncio.get_running_loop().create_future()
+        entry = (after_t_boot_s, types, fut)
+        self._waiters.append(entry)
+        try:
+            return await asyncio.wait_for(fut, timeout_s)
+        except asyncio.TimeoutError:
+            raise TelemetryTimeout(f"no telemetry after t_boot {after_t_boot_s:.3f} s within {timeout_s:g} s "
+                                   f"(last autopilot heartbeat {self.heartbeat_age_s():.1f} s ago)") from None
+        finally:
+            if entry in self._waiters:
+                self._waiters.remove(entry)
+
+    def _latest_time(self, types: frozenset[str] | None) -> float | None:
+        if types is None:
+            return self.clock.latest_t_boot_s
+        times = [self._latest_boot[t] for t in types if t in self._latest_boot]
+        return max(times) if times else None
+
+    # -- listeners -------------------------------------------------------------------------------
+    def add_listener(self, listener: Listener) -> Listener:
+        """Call ``listener(msg, t_recv_ns)`` for every decoded, non-duplicate message (any sender)."""
+        self._listeners.append(listener)
+        return listener
+
+    def remove_listener(self, listener: Listener) -> None:
+        """Stop calling a listener (no error if it is not registered)."""
+        if listener in self._listeners:
+            self._listeners.remove(listener)
+
+    # -- sending ---------------------------------------------------------------------------------
+    def send(self, msg: Any) -> bool:
+        """Frame and send a pymavlink message (built with ``vehicle.codec.mav.*_encode``)."""
+        if self._link is None:
+            raise LinkError("link not open")
+        return self._link.send(self.codec.encode(msg))
+
+    def _target(self, compid: int | None = None) -> tuple[int, int]:
+        if self.sysid is None:
+            raise LinkError(f"no autopilot heard on {self.endpoint.url} yet")
+        return self.sysid, self.compid if compid is None else compid
+
+    async def command_long(self, command: int, *params: float, retries: int = 3, timeout_s: float = 0.5,
+                           target_component: int | None = None) -> int:
+        """Send COMMAND_LONG (unset params NaN) until ACKed; the MAV_RESULT. CommandError on timeout."""
+        return await self.commands.command_long(self._target(target_component), command, params,
+                                                retries=retries, timeout_s=timeout_s)
+
+    async def _checked(self, what: str, command: int, *params: float) -> None:
+        result = await self.command_long(command, *params)
+        if result != ACCEPTED:
+            extra = f" ({self.last_statustext})" if self.last_statustext else ""
+            raise CommandError(f"{what} rejected by the vehicle: {result_name(result)}{extra}")
+
+    async def arm(self, force: bool = False, confirm_timeout_s: float = 3.0) -> None:
+        """Arm (``force`` skips pre-arm checks: p2 = 21196); waits for the heartbeat to show it."""
+        await self._checked("arming", dialect.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 21196.0 if force else 0.0)
+        await self._confirm(lambda: self.armed, "armed", confirm_timeout_s)
+
+    async def disarm(self, force: bool = False, confirm_timeout_s: float = 3.0) -> None:
+        """Disarm (``force`` also in flight); waits for the heartbeat to show it."""
+        await self._checked("disarming", dialect.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0 if force else 0.0)
+        await self._confirm(lambda: not self.armed, "disarmed", confirm_timeout_s)
+
+    async def set_mode(self, mode: str, confirm_timeout_s: float = 3.0) -> None:
+        """Switch PX4 mode (DO_SET_MODE, p1 = 1 | 128 if armed); waits for the heartbeat to show it."""
+        name = canonical_mode_name(mode)
+        main, sub = main_sub_of(name)
+        base = float(dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (dialect.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0))
+        await self._checked(f"mode {name}", dialect.MAV_CMD_DO_SET_MODE, base, float(main), float(sub))
+        await self._confirm(lambda: self.mode == name, f"in mode {name}", confirm_timeout_s)
+
+    async def _confirm(self, check: Callable[[], bool], what: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not check():
+            if time.monotonic() > deadline:
+                raise CommandError(f"command ACKed but the vehicle's heartbeat does not show it {what} "
+                                   f"after {timeout_s:g} s (mode {self.mode or '?'}, armed {self.armed})")
+            await asyncio.sleep(0.01)
+
+    async def request_message_interval(self, msg: int | str, rate_hz: float) -> int:
+        """SET_MESSAGE_INTERVAL for a message id or name (rate <= 0 disables it); the MAV_RESULT."""
+        msg_id = msg if isinstance(msg, int) else message_id(msg)
+        interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
+        return await self.command_long(dialect.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval_us)
+
+    # -- statistics ------------------------------------------------------------------------------
+    def loss_stats(self) -> dict[str, Any]:
+        """Per-sender received/lost/duplicates/reordered from sequence numbers, plus frame errors."""
+        senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(self._seq.senders.items())}
+        link = self._link
+        return {"senders": senders, "total": self._seq.totals().as_dict(), "bad_frames": self.codec.bad_frames,
+                "unknown_frames": self.codec.unknown_frames,
+                "datagrams": link.datagrams_received if link else 0,
+                "signing": self.codec.signing_stats() if self.codec.mav.signing.secret_key else None}
+
+    # -- receive path ----------------------------------------------------------------------------
+    def _on_datagram(self, data: bytes, _addr: tuple, t_recv_ns: int) -> None:
+        for msg in self.codec.feed(data, datagram=True):
+            header = msg._header
+            src = (header.srcSystem, header.srcComponent)
+            if not self._seq.update(src[0], src[1], header.seq):
+                continue  # duplicate frame
+            name = msg._type
+            handler = self._handlers.get(name)
+            if handler is not None:
+                handler(msg, src, t_recv_ns)
+            if src[0] == self.sysid and src[1] == self.compid:
+                self._on_autopilot(msg, name, t_recv_ns)
+            for listener in self._listeners:
+                try:
+                    listener(msg, t_recv_ns)
+                except Exception as error:  # noqa: BLE001 - a failing listener must not stop the link
+                    self.listener_errors.append(error)
+                    self.remove_listener(listener)
+
+    def _on_autopilot(self, msg: Any, name: str, t_recv_ns: int) -> None:
+        self._latest[name] = (msg, t_recv_ns)
+        boot_of = self._boot_of.get(type(msg))
+        if boot_of is None:
+            boot_of = self._boot_of[type(msg)] = boot_time_getter(type(msg))
+        t_boot = boot_of(msg)
+        if t_boot is None:
+            return
+        resets = self.clock.resets
+        self.clock.add_message(t_recv_ns, t_boot)
+        if self.clock.resets != resets:
+            self._vt_last = -math.inf
+            self._latest_boot.clear()
+        self._latest_boot[name] = t_boot
+        if self._waiters:
+            for after, types, fut in list(self._waiters):
+                if t_boot > after and (types is None or name in types) and not fut.done():
+                    fut.set_result(t_boot)
+
+    def _on_heartbeat(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
+        if self.sysid is None:
+            if not tm.is_autopilot_heartbeat(msg) or (self.target_system not in (None, src[0])):
+                return
+            self.sysid, self.compid = src
+            self._heard.set()
+        if src != (self.sysid, self.compid):
+            return
+        self.heartbeat = tm.heartbeat_sample(msg, src, t_recv_ns)
+        self._last_hb_mono = time.monotonic()
+        self.link_lost = False
+
+    def _on_attitude(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
+        if src == (self.sysid, self.compid):
+            self.attitude = tm.attitude_sample(msg, t_recv_ns)
+
+    def _on_position(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
+        if src == (self.sysid, self.compid):
+            self.position = tm.position_sample(msg, t_recv_ns)
+
+    def _on_ack(self, msg: Any, src: tuple[int, int], _t_recv_ns: int) -> None:
+        self.commands.on_ack(msg, src)
+
+    def _on_statustext(self, msg: Any, src: tuple[int, int], _t_recv_ns: int) -> None:
+        if src[0] == self.sysid:
+            self.last_statustext = str(msg.text)
+
+    def _on_timesync(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
+        if src != (self.sysid, self.compid):
+            return
+        if msg.tc1 == 0:  # the vehicle asks: answer (unless passive); its ts1 is its clock now
+            self.clock.add_message(t_recv_ns, msg.ts1 * 1e-9)
+            if not self.passive:
+                self.send(self.codec.mav.timesync_encode(time.time_ns(), msg.ts1))
+            return
+        t_send = self._timesync_out.pop(msg.ts1, None)
+        if t_send is not None:
+            self.clock.add_timesync(t_send, t_recv_ns, msg.tc1 * 1e-9)
+
+    # -- background ------------------------------------------------------------------------------
+    async def _housekeeping(self) -> None:
+        next_hb = next_sync = time.monotonic()
+        while True:
+            now = time.monotonic()
+            announce = self.endpoint.direction == "out" and self.sysid is None
+            if (self.heartbeat_hz > 0 or announce) and now >= next_hb:
+                self.send(self.codec.mav.heartbeat_encode(dialect.MAV_TYPE_GCS, dialect.MAV_AUTOPILOT_INVALID,
+                                                          0, 0, dialect.MAV_STATE_ACTIVE))
+                next_hb = now + 1.0 / (self.heartbeat_hz or 1.0)
+            if self.timesync_hz > 0 and self.sysid is not None and now >= next_sync:
+                self._send_timesync()
+                fast = self.clock.samples() < 5
+                next_sync = now + (0.1 if fast else 1.0 / self.timesync_hz)
+            if self.sysid is not None and self.heartbeat_age_s() > self.link_loss_s:
+                self.link_lost = True
+            await asyncio.sleep(_TICK_S)
+
+    def _send_timesync(self) -> None:
+        t_ns = time.time_ns()
+        cutoff = t_ns - 5_000_000_000
+        for ts in [ts for ts in self._timesync_out if ts < cutoff]:
+            del self._timesync_out[ts]
+        self._timesync_out[t_ns] = t_ns
+        self.send(self.codec.mav.timesync_encode(0, t_ns))
