@@ -30,6 +30,7 @@ class StopReason(enum.Enum):
     USER_ABORT = "stopped by the user"
     GEOFENCE = "the vehicle left the geofence box"
     ARM_REJECTED = "the autopilot refused to arm"
+    ERROR = "an unexpected error in the companion (the vehicle was told to stop)"
 
 
 @dataclass(frozen=True)
