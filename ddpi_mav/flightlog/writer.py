@@ -9,6 +9,7 @@ killed with SIGKILL loses at most about that much data; every completed chunk st
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 from pathlib import Path
@@ -92,8 +93,10 @@ class FlightLogWriter:
         own = boot_of(msg)
         if own is not None:
             t_boot_s = own
+        elif t_boot_s is not None and not math.isfinite(t_boot_s):
+            t_boot_s = None
         data = encode(msg, t_boot_s)
-        publish = int(t_boot_s * 1e9) if t_boot_s is not None else 0
+        publish = round(t_boot_s * 1e9) if t_boot_s is not None else 0
         self._add(channel, t_recv_ns, publish, data)
 
     def write(self, topic: str, fields: dict[str, Any], log_time_ns: int, publish_time_ns: int | None = None) -> None:
@@ -103,7 +106,8 @@ class FlightLogWriter:
             channel = self._register(topic, sc.ddpi_schema(topic))
         if publish_time_ns is None:
             t_boot = fields.get("t_boot_s")
-            publish_time_ns = int(t_boot * 1e9) if isinstance(t_boot, (int, float)) and t_boot == t_boot else 0
+            finite = isinstance(t_boot, (int, float)) and math.isfinite(t_boot)
+            publish_time_ns = round(t_boot * 1e9) if finite else 0
         self._add(channel, int(log_time_ns), int(publish_time_ns), sc.encode_fields(fields))
 
     def write_setpoint(self, sample: SetpointSample, mode: str | None = None) -> None:

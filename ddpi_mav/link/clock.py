@@ -56,6 +56,7 @@ class VehicleClock:
         self._sync: deque[tuple[float, float, float]] = deque()  # (x_mid, y, half_rtt)
         self._fit: tuple[float, float] | None = None
         self._rate_hint = 1.0
+        self._bucket_x = -float("inf")
         self.latest_t_boot_s: float | None = None
         self.latest_host_ns: int | None = None
         self.resets = getattr(self, "resets", -1) + 1
@@ -70,15 +71,15 @@ class VehicleClock:
             self.latest_t_boot_s = t_boot_s
             self.latest_host_ns = t_recv_ns
         msg = self._msg
-        if msg and x - msg[-1][0] < self.min_spacing_s:
-            # same bucket: keep the less delayed one (larger y - rate x)
+        if msg and x - self._bucket_x < self.min_spacing_s:
+            # same bucket: keep the less delayed sample (larger y - rate x)
             px, py = msg[-1]
-            if t_boot_s - py > self._rate_hint * (x - px):
-                msg[-1] = (x, t_boot_s)
-            else:
+            if t_boot_s - py <= self._rate_hint * (x - px):
                 return
+            msg[-1] = (x, t_boot_s)
         else:
             msg.append((x, t_boot_s))
+            self._bucket_x = x
         self._trim(x)
         self._fit = None
 

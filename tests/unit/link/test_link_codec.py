@@ -1,0 +1,105 @@
+"""MavlinkCodec: real pymavlink framing in and out, bad input counted, signing."""
+
+import pytest
+
+from ddpi_mav.errors import ConfigError
+from ddpi_mav.link.codec import MavlinkCodec, load_signing_key, message_class, message_fields, message_id
+
+
+def _pair():
+    return MavlinkCodec(1, 1), MavlinkCodec()
+
+
+def _attitude(ap, ms=1000):
+    return ap.encode(ap.mav.attitude_encode(ms, 0.1, -0.2, 0.3, 0.01, 0.02, 0.03))
+
+
+def test_round_trip_keeps_fields_ids_and_sequence():
+    ap, gcs = _pair()
+    frames = [_attitude(ap, ms) for ms in (10, 20, 30)]
+    msgs = [m for f in frames for m in gcs.feed(f)]
+    assert [m.time_boot_ms for m in msgs] == [10, 20, 30]
+    assert [m.get_header().seq for m in msgs] == [0, 1, 2]
+    assert {(m.get_srcSystem(), m.get_srcComponent()) for m in msgs} == {(1, 1)}
+    assert msgs[0].pitch == pytest.approx(-0.2)
+    assert frames[0][0] == 0xFD  # MAVLink 2 out
+
+
+def test_mavlink1_frames_are_accepted():
+    ap, gcs = _pair()
+    frame = ap.encode(ap.mav.heartbeat_encode(2, 12, 29, 50593792, 3), force_mavlink1=True)
+    assert frame[0] == 0xFE
+    (msg,) = gcs.feed(frame)
+    assert msg.get_type() == "HEARTBEAT" and msg.custom_mode == 50593792
+
+
+def test_bad_crc_and_garbage_are_counted_not_raised():
+    ap, gcs = _pair()
+    frame = bytearray(_attitude(ap))
+    frame[-1] ^= 0xFF
+    assert gcs.feed(bytes(frame)) == []
+    assert gcs.feed(b"\x00\x01garbage\x02") == []
+    assert gcs.bad_frames == 2
+    assert len(gcs.feed(_attitude(ap))) == 1
+    assert "CRC" in gcs.last_bad_reason or gcs.last_bad_reason
+
+
+def test_truncated_datagram_does_not_cost_the_next_frame():
+    ap = MavlinkCodec(1, 1)
+    good = [_attitude(ap, 10), _attitude(ap, 20)]
+    truncated = _attitude(ap, 5)[:8]
+    stream, datagram = MavlinkCodec(), MavlinkCodec()
+    got_stream = [m for d in [truncated, *good] for m in stream.feed(d)]
+    got_dgram = [m for d in [truncated, *good] for m in datagram.feed(d, datagram=True)]
+    assert [m.time_boot_ms for m in got_dgram] == [10, 20]
+    assert datagram.bad_frames == 1
+    assert len(got_stream) < 2  # the splice costs a good frame in stream mode
+
+
+def test_several_frames_in_one_datagram():
+    ap, gcs = _pair()
+    assert len(gcs.feed(b"".join(_attitude(ap, ms) for ms in range(5)), datagram=True)) == 5
+
+
+def test_signing_accepts_signed_rejects_unsigned_and_replays():
+    key = bytes(range(32))
+    ap = MavlinkCodec(1, 1, signing_key=key)
+    gcs = MavlinkCodec(signing_key=key)
+    signed = _attitude(ap)
+    assert signed[2] & 0x01  # incompat flag: signed
+    assert len(gcs.feed(signed)) == 1
+    assert gcs.feed(signed) == []  # replay
+    plain = MavlinkCodec(1, 1)
+    assert gcs.feed(_attitude(plain)) == []  # unsigned ATTITUDE rejected
+    assert len(gcs.feed(plain.encode(plain.mav.heartbeat_encode(2, 12, 1, 0, 3)))) == 1  # whitelisted
+    assert gcs.bad_frames == 2
+    assert gcs.signing_stats()["good"] == 1
+
+
+def test_wrong_key_rejected():
+    ap = MavlinkCodec(1, 1, signing_key=b"a" * 32)
+    gcs = MavlinkCodec(signing_key=b"b" * 32)
+    assert gcs.feed(_attitude(ap)) == [] and gcs.bad_frames == 1
+
+
+def test_load_signing_key_formats(tmp_path):
+    raw = bytes(range(32))
+    (tmp_path / "raw").write_bytes(raw)
+    (tmp_path / "px4").write_bytes(raw + b"\x00" * 8)
+    (tmp_path / "hex").write_text(raw.hex() + "\n")
+    (tmp_path / "pass").write_text("secret passphrase\n")
+    assert load_signing_key(tmp_path / "raw") == raw
+    assert load_signing_key(tmp_path / "px4") == raw
+    assert load_signing_key(tmp_path / "hex") == raw
+    import hashlib
+    assert load_signing_key(tmp_path / "pass") == hashlib.sha256(b"secret passphrase").digest()
+    with pytest.raises(ConfigError):
+        load_signing_key(tmp_path / "missing")
+
+
+def test_message_metadata():
+    assert message_id("ATTITUDE") == 30
+    names = [f.name for f in message_fields(message_class("ATTITUDE_TARGET"))]
+    assert names[:3] == ["time_boot_ms", "type_mask", "q"]
+    with pytest.raises(ConfigError):
+        message_id("NOT_A_MESSAGE")
