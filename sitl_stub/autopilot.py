@@ -1,0 +1,391 @@
+"""PX4-like mode machine and onboard control of the stub (pure: state, times and values in; values out).
+
+Times are simulated boot seconds. ``update(x, landed, t)`` runs once per physics step and returns the
+``Actuation`` for the step starting at ``t``; a set-point received before it takes effect in that step.
+Mode/arming changes and status texts are queued in ``events`` for the server to send.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+from sitl_stub import quat
+from sitl_stub.control import AttitudeController, AttitudeGains, PositionController, PositionGains, Vec3
+from sitl_stub.dynamics import REST_STATE, State
+from sitl_stub.px4params import ParamTable
+
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDING = 1, 2, 3, 4
+SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_INFO = 2, 4, 6
+TAKEOFF_ACCEPT_M = 0.1  # altitude error at which TAKEOFF completes and switches to HOLD
+RTL_ACCEPT_M = 0.5
+
+
+class Mode(Enum):
+    """PX4 (main, sub) modes; ``custom_mode`` = main << 16 | sub << 24."""
+
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    READY = (4, 1)
+    TAKEOFF = (4, 2)
+    HOLD = (4, 3)
+    MISSION = (4, 4)
+    RTL = (4, 5)
+    LAND = (4, 6)
+    ACRO = (5, 0)
+    OFFBOARD = (6, 0)
+    STABILIZED = (7, 0)
+
+    @property
+    def custom_mode(self) -> int:
+        return self.value[0] << 16 | self.value[1] << 24
+
+    @property
+    def mode_flags(self) -> int:
+        """MAV_MODE_FLAG bits PX4 adds for this mode (besides CUSTOM_MODE_ENABLED and SAFETY_ARMED)."""
+        if self.value[0] in (4, 6):
+            return 4 | 8 | 16  # AUTO | GUIDED | STABILIZE
+        return 64 if self is Mode.ACRO else 64 | 16  # MANUAL_INPUT (| STABILIZE)
+
+    @classmethod
+    def from_px4(cls, main: int, sub: int) -> "Mode | None":
+        """Mode for a DO_SET_MODE main/sub pair (AUTO sub 0 means MISSION; non-AUTO subs ignored)."""
+        if main == 4:
+            sub = sub or 4
+        else:
+            sub = 0
+        return next((m for m in cls if m.value == (main, sub)), None)
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """SET_ATTITUDE_TARGET: attitude (None = ignored), body rates (NaN = ignored), thrust 0..1 (None = keep)."""
+
+    q_wxyz: quat.Quat | None
+    body_rates_rad_s: Vec3
+    thrust: float | None
+    type_mask: int = 0
+
+
+@dataclass(frozen=True)
+class ActuatorTarget:
+    """SET_ACTUATOR_CONTROL_TARGET group 0: roll, pitch, yaw torque -1..1 and thrust 0..1."""
+
+    controls: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class PositionTarget:
+    """SET_POSITION_TARGET_*: NED position/velocity/acceleration (NaN = ignored), yaw and yaw rate (NaN = ignored)."""
+
+    p_ned_m: Vec3
+    v_ned_m_s: Vec3
+    a_ned_m_s2: Vec3
+    yaw_rad: float = math.nan
+    yaw_rate_rad_s: float = math.nan
+
+
+Target = AttitudeTarget | ActuatorTarget | PositionTarget
+
+
+@dataclass(frozen=True)
+class Applied:
+    """A set-point that took effect at ``t_s`` (start of the physics step), as applied (normalised, clamped)."""
+
+    t_s: float
+    target: Target
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: int
+    text: str
+
+
+HEARTBEAT = "heartbeat"  # event: send a heartbeat now
+
+
+@dataclass
+class Actuation:
+    """Normalised commands for one step plus what the onboard controllers aimed at."""
+
+    thrust: float = 0.0
+    torque: Vec3 = (0.0, 0.0, 0.0)
+    q_sp: quat.Quat | None = None
+    rates_sp: Vec3 | None = None
+    p_sp: Vec3 | None = None
+    applied: Applied | None = None
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+def normalise_target(target: Target, previous_thrust: float) -> Target:
+    """The set-point as the vehicle applies it: unit quaternion, thrust and torques clamped."""
+    if isinstance(target, AttitudeTarget):
+        q = None if target.q_wxyz is None else quat.normalize(target.q_wxyz)
+        thrust = previous_thrust if target.thrust is None else _clamp(target.thrust, 0.0, 1.0)
+        return AttitudeTarget(q, target.body_rates_rad_s, thrust, target.type_mask)
+    if isinstance(target, ActuatorTarget):
+        c = target.controls
+        return ActuatorTarget((_clamp(c[0], -1, 1), _clamp(c[1], -1, 1), _clamp(c[2], -1, 1), _clamp(c[3], 0, 1)))
+    return target
+
+
+@dataclass
+class _Flight:
+    """Book-keeping of the current arming: times in simulated seconds."""
+
+    armed_at_s: float = 0.0
+    took_off: bool = False
+    landed_since_s: float | None = None
+
+
+class Autopilot:
+    """Modes, arming, offboard proof of life and failsafe, and the onboard controllers."""
+
+    def __init__(self, params: ParamTable, gravity_m_s2: float, dt_s: float) -> None:
+        self.params = params
+        self.gravity_m_s2 = gravity_m_s2
+        self.dt_s = dt_s
+        self.mode = Mode.HOLD
+        self.armed = False
+        self.failsafe = False
+        self.events: list[object] = []
+        self._x: State = REST_STATE
+        self._landed = True
+        self._flight = _Flight()
+        self._last_sp_s = -math.inf
+        self._latest: Target | None = None
+        self._pending: Target | None = None
+        self._active: Target | None = None
+        self._hold: tuple[Vec3, float] = ((0.0, 0.0, 0.0), 0.0)
+        self._takeoff_d = 0.0
+        self._rtl_landing = False
+        self._param_version = -1
+        self._refresh_params()
+
+    # --- state --------------------------------------------------------------------------------
+    @property
+    def system_status(self) -> int:
+        """MAV_STATE: STANDBY (3) disarmed, ACTIVE (4) armed, CRITICAL (5) armed in failsafe."""
+        return (5 if self.failsafe else 4) if self.armed else 3
+
+    @property
+    def base_mode(self) -> int:
+        return 1 | self.mode.mode_flags | (128 if self.armed else 0)
+
+    def landed_state(self, landed: bool) -> int:
+        """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
+        if self.armed and self.mode is Mode.TAKEOFF:
+            return LANDED_TAKEOFF
+        if landed:
+            return LANDED_ON_GROUND
+        if self.armed and (self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl_landing)):
+            return LANDING
+        return LANDED_IN_AIR
+
+    def offboard_signal_ok(self, t: float) -> bool:
+        """Proof of life: a set-point younger than COM_OF_LOSS_T."""
+        return t - self._last_sp_s <= self.params["COM_OF_LOSS_T"]
+
+    def _refresh_params(self) -> None:
+        if self.params.version != self._param_version:
+            self._param_version = self.params.version
+            self.att = AttitudeController(AttitudeGains.from_params(self.params), self.dt_s)
+            self.pos = PositionController(PositionGains.from_params(self.params, self.gravity_m_s2), self.dt_s)
+
+    def _text(self, severity: int, text: str) -> None:
+        self.events.append(StatusText(severity, text))
+
+    # --- commands -----------------------------------------------------------------------------
+    def arm(self, t: float, force: bool = False) -> int:
+        """COMPONENT_ARM_DISARM p1 = 1."""
+        if self.armed:
+            return ACCEPTED
+        reason = None
+        if not self._landed:
+            reason = "vehicle in air"
+        elif self.mode in (Mode.LAND, Mode.RTL):
+            reason = f"not possible in {self.mode.name}"
+        elif self.mode is Mode.OFFBOARD and not self.offboard_signal_ok(t):
+            reason = "no offboard signal"
+        if reason and not force:
+            self._text(SEVERITY_CRITICAL, f"Arming denied: {reason}")
+            return TEMPORARILY_REJECTED
+        self.armed = True
+        self._flight = _Flight(armed_at_s=t)
+        self.att.reset()
+        self.pos.reset()
+        self._latch_hold()
+        self.events.append(HEARTBEAT)
+        self._text(SEVERITY_INFO, "Armed by external command")
+        return ACCEPTED
+
+    def disarm(self, t: float, force: bool = False, reason: str = "external command") -> int:
+        """COMPONENT_ARM_DISARM p1 = 0 (refused in the air unless forced), or an auto-disarm."""
+        if not self.armed:
+            return ACCEPTED
+        if not self._landed and not force:
+            self._text(SEVERITY_CRITICAL, "Disarming denied: not landed")
+            return TEMPORARILY_REJECTED
+        self.armed = False
+        self._active = None
+        if self.mode in (Mode.LAND, Mode.RTL, Mode.TAKEOFF):
+            self.mode = Mode.HOLD
+        self.failsafe = False
+        self.events.append(HEARTBEAT)
+        self._text(SEVERITY_INFO, f"Disarmed by {reason}")
+        return ACCEPTED
+
+    def set_mode(self, mode: Mode | None, t: float) -> int:
+        """DO_SET_MODE / SET_MODE. Modes needing RC or a mission are refused (TEMPORARILY_REJECTED)."""
+        if mode is None or mode in (Mode.MANUAL, Mode.STABILIZED, Mode.ACRO, Mode.MISSION, Mode.READY):
+            what = mode.name if mode else "unknown mode"
+            self._text(SEVERITY_CRITICAL, f"Switching to {what} is currently not available")
+            return TEMPORARILY_REJECTED
+        if mode is Mode.OFFBOARD and not self.offboard_signal_ok(t):
+            self._text(SEVERITY_CRITICAL, "Switching to Offboard is currently not available: no offboard signal")
+            return TEMPORARILY_REJECTED
+        if mode is Mode.TAKEOFF:
+            return self.takeoff(math.nan, 0.0, t)
+        self._enter(mode)
+        return ACCEPTED
+
+    def takeoff(self, alt_amsl_m: float, home_alt_m: float, t: float) -> int:
+        """NAV_TAKEOFF: climb to ``alt_amsl_m`` (NaN: MIS_TAKEOFF_ALT above the ground) at MPC_TKO_SPEED, then HOLD."""
+        rel = alt_amsl_m - home_alt_m if math.isfinite(alt_amsl_m) else self.params["MIS_TAKEOFF_ALT"]
+        self._takeoff_d = min(self._x[2], 0.0) - rel if self._landed else -rel
+        self._enter(Mode.TAKEOFF)
+        return ACCEPTED
+
+    def _enter(self, mode: Mode) -> None:
+        self.failsafe = False
+        if mode is self.mode:
+            return
+        self.mode = mode
+        self.pos.reset()
+        self._latch_hold()
+        self._rtl_landing = False
+        if mode is Mode.OFFBOARD:
+            self._pending = self._latest
+        self.events.append(HEARTBEAT)
+
+    def _latch_hold(self) -> None:
+        x = self._x
+        self._hold = ((x[0], x[1], x[2]), quat.yaw_of(x[6:10]))  # type: ignore[arg-type]
+
+    # --- set-points ---------------------------------------------------------------------------
+    def setpoint(self, target: Target, t: float) -> None:
+        """Record an offboard set-point received at ``t``: proof of life; applied from the next step in OFFBOARD."""
+        self._last_sp_s = t
+        self._latest = target
+        self._pending = target
+
+    # --- per step -----------------------------------------------------------------------------
+    def update(self, x: State, landed: bool, t: float) -> Actuation:
+        """Run timers, failsafes and controllers for the step starting at ``t``."""
+        self._x, self._landed = x, landed
+        self._refresh_params()
+        self._timers(x, landed, t)
+        if not self.armed:
+            self.att.reset()
+            self.pos.reset()
+            return Actuation()
+        applied = None
+        if self.mode is Mode.OFFBOARD and self._pending is not None:
+            prev = self._active.thrust if isinstance(self._active, AttitudeTarget) else self.params["MPC_THR_HOVER"]
+            self._active = normalise_target(self._pending, prev)  # type: ignore[arg-type]
+            self._pending = None
+            applied = Applied(t, self._active)
+        out = self._control(x, landed)
+        out.applied = applied
+        return out
+
+    def _timers(self, x: State, landed: bool, t: float) -> None:
+        f = self._flight
+        if self.armed:
+            if not landed:
+                f.took_off, f.landed_since_s = True, None
+            elif f.landed_since_s is None:
+                f.landed_since_s = t
+        if self.mode is Mode.OFFBOARD and not self.offboard_signal_ok(t):
+            self._offboard_lost()
+        if self.armed and landed:
+            prflt, land = self.params["COM_DISARM_PRFLT"], self.params["COM_DISARM_LAND"]
+            if not f.took_off and prflt > 0 and t - f.armed_at_s >= prflt:
+                self.disarm(t, reason="auto preflight disarming")
+            elif f.took_off and land > 0 and f.landed_since_s is not None and t - f.landed_since_s >= land:
+                self.disarm(t, reason="auto disarm on land")
+        if self.mode is Mode.TAKEOFF and self.armed and abs(x[2] - self._takeoff_d) < TAKEOFF_ACCEPT_M:
+            self._enter(Mode.HOLD)
+            self._hold = ((self._hold[0][0], self._hold[0][1], self._takeoff_d), self._hold[1])
+
+    def _offboard_lost(self) -> None:
+        action = int(self.params["COM_OBL_RC_ACT"])
+        if action < 0:
+            return
+        self._text(SEVERITY_CRITICAL, "Failsafe activated: no offboard signal")
+        if action in (6, 7):
+            self._enter(Mode.HOLD)
+            self.disarm(0.0, force=True, reason="offboard loss failsafe")
+        else:
+            self._enter({3: Mode.RTL, 4: Mode.LAND}.get(action, Mode.HOLD))
+        self.failsafe = self.armed
+
+    def _control(self, x: State, landed: bool) -> Actuation:
+        mode, target = self.mode, self._active
+        if mode is Mode.OFFBOARD and isinstance(target, AttitudeTarget):
+            return self._attitude_control(x, target)
+        if mode is Mode.OFFBOARD and isinstance(target, ActuatorTarget):
+            c = target.controls
+            return Actuation(c[3], (c[0], c[1], c[2]))
+        if mode is Mode.OFFBOARD and isinstance(target, PositionTarget):
+            return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2,
+                                          target.yaw_rad, target.yaw_rate_rad_s)
+        (hn, he, hd), yaw = self._hold
+        nan = math.nan
+        if mode is Mode.TAKEOFF:
+            return self._position_control(x, (hn, he, self._takeoff_d), (0, 0, 0), (nan,) * 3, yaw,
+                                          climb_max=self.params["MPC_TKO_SPEED"])
+        if mode is Mode.RTL and not self._rtl_landing:
+            if math.hypot(x[0], x[1]) < RTL_ACCEPT_M:
+                self._rtl_landing = True
+                self._hold = ((0.0, 0.0, hd), yaw)
+            return self._position_control(x, (0.0, 0.0, hd), (0, 0, 0), (nan,) * 3, yaw)
+        if landed:
+            self.pos.reset()
+            return Actuation()  # on the ground: motors at idle
+        if mode in (Mode.LAND, Mode.RTL):
+            return self._position_control(x, (hn, he, nan), (0, 0, self.params["MPC_LAND_SPEED"]), (nan,) * 3, yaw)
+        return self._position_control(x, (hn, he, hd), (0, 0, 0), (nan,) * 3, yaw)  # HOLD, POSCTL, ALTCTL
+
+    def _attitude_control(self, x: State, target: AttitudeTarget) -> Actuation:
+        q = x[6:10]
+        rates = target.body_rates_rad_s
+        if target.q_wxyz is not None:
+            yaw_ff = rates[2] if math.isfinite(rates[2]) else 0.0
+            rates_sp = self.att.rates_for(q, target.q_wxyz, yaw_ff)  # type: ignore[arg-type]
+        else:
+            rates_sp = tuple(r if math.isfinite(r) else 0.0 for r in rates)  # type: ignore[assignment]
+        torque = self.att.torques_for(x[10:13], rates_sp)  # type: ignore[arg-type]
+        return Actuation(target.thrust or 0.0, torque, target.q_wxyz, rates_sp)
+
+    def _position_control(self, x: State, p_sp: Vec3, v_ff: Vec3, a_ff: Vec3, yaw_sp: float,
+                          yaw_rate: float = math.nan, climb_max: float | None = None) -> Actuation:
+        p, v, q = x[0:3], x[3:6], x[6:10]
+        if not math.isfinite(yaw_sp):
+            yaw_sp = self._hold[1]
+        if all(not math.isfinite(c) for c in (*p_sp, *v_ff)):
+            a_sp = tuple(c if math.isfinite(c) else 0.0 for c in a_ff)
+        else:
+            v_sp = self.pos.velocity_for(p, p_sp, v_ff, climb_max)  # type: ignore[arg-type]
+            a_sp = self.pos.accel_for(v, v_sp, a_ff)  # type: ignore[arg-type]
+        q_sp, thrust = self.pos.thrust_attitude_for(a_sp, yaw_sp)  # type: ignore[arg-type]
+        rates_sp = self.att.rates_for(q, q_sp, yaw_rate if math.isfinite(yaw_rate) else 0.0)  # type: ignore[arg-type]
+        torque = self.att.torques_for(x[10:13], rates_sp)  # type: ignore[arg-type]
+        return Actuation(thrust, torque, q_sp, rates_sp, p_sp)

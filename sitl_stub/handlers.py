@@ -1,0 +1,293 @@
+"""Incoming MAVLink messages -> engine actions (PX4 semantics, PX4_CONTRACT.md sections 3 and 5).
+
+Every handler takes the engine and the message and returns the number of offboard set-points it
+accepted (0 or 1), which lockstep time uses.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Callable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl_stub import quat
+from sitl_stub.autopilot import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, ActuatorTarget, \
+    AttitudeTarget, Mode, PositionTarget, StatusText
+from sitl_stub.px4params import decode_wire_value
+
+if TYPE_CHECKING:
+    from sitl_stub.engine import Engine
+
+FORCE_MAGIC = 21196
+CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reported as PX4 v1.15.0 release
+NAN3 = (math.nan, math.nan, math.nan)
+GLOBAL_FRAMES_AMSL = (0, 5)  # MAV_FRAME_GLOBAL(_INT)
+GLOBAL_FRAMES_REL = (3, 6, 10, 11)  # relative-altitude and terrain frames (terrain taken as home altitude)
+
+
+def _round(v: float) -> int | None:
+    return int(round(v)) if math.isfinite(v) else None
+
+
+def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
+    return ts in (0, eng.sysid) and tc in (0, eng.compid)
+
+
+# --- commands ---------------------------------------------------------------------------------
+def _arm(eng: "Engine", p: tuple) -> tuple[int, list]:
+    arm, force = _round(p[0]), _round(p[1]) == FORCE_MAGIC
+    if arm == 1:
+        return eng.autopilot.arm(eng.t_s, force), []
+    if arm == 0:
+        return eng.autopilot.disarm(eng.t_s, force), []
+    return DENIED, []
+
+
+def _do_set_mode(eng: "Engine", p: tuple) -> tuple[int, list]:
+    base = _round(p[0])
+    if base is None or not base & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return DENIED, []  # legacy base-mode-only requests are not mapped
+    return eng.autopilot.set_mode(Mode.from_px4(_round(p[1]) or 0, _round(p[2]) or 0), eng.t_s), []
+
+
+def _request(eng: "Engine", msg_id: int | None) -> tuple[int, list]:
+    msg = eng.build(msg_id) if msg_id is not None else None
+    return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
+
+
+def _set_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
+    msg_id = _round(p[0])
+    ok = msg_id is not None and eng.set_interval(msg_id, p[1])
+    return (ACCEPTED if ok else FAILED), []
+
+
+def _get_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
+    msg_id = _round(p[0])
+    st = eng.streams.get(msg_id) if msg_id is not None else None
+    if st is None:
+        return (ACCEPTED, [eng.mav.message_interval_encode(msg_id or 0, 0)])
+    interval = -1 if st.interval_s is None else int(round(st.interval_s * 1e6))
+    return ACCEPTED, [eng.mav.message_interval_encode(msg_id, interval)]
+
+
+COMMANDS: dict[int, Callable[["Engine", tuple], tuple[int, list]]] = {
+    mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
+    mavlink2.MAV_CMD_DO_SET_MODE: _do_set_mode,
+    mavlink2.MAV_CMD_NAV_TAKEOFF: lambda e, p: (e.autopilot.takeoff(p[6], e.home.alt_m, e.t_s), []),
+    mavlink2.MAV_CMD_NAV_LAND: lambda e, p: (e.autopilot.set_mode(Mode.LAND, e.t_s), []),
+    mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda e, p: (e.autopilot.set_mode(Mode.RTL, e.t_s), []),
+    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: _set_interval,
+    mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: _get_interval,
+    mavlink2.MAV_CMD_REQUEST_MESSAGE: lambda e, p: _request(e, _round(p[0])),
+    mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+    mavlink2.MAV_CMD_GET_HOME_POSITION: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_HOME_POSITION),
+    mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda e, p: (DENIED, []),  # PROTOCOL_VERSION not in the dialect
+}
+ANY_TARGET = (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+
+
+def command(eng: "Engine", msg, cmd: int, params: tuple, ts: int, tc: int) -> None:
+    """Run a COMMAND_LONG/INT addressed to us and ACK it to the sender (UNSUPPORTED if unknown)."""
+    if cmd in ANY_TARGET:
+        if ts not in (0, eng.sysid):
+            return
+    elif ts != eng.sysid or tc not in (0, eng.compid):
+        return  # PX4 ignores commands for others (and target_system 0)
+    fn = COMMANDS.get(cmd)
+    result, followups = fn(eng, params) if fn else (UNSUPPORTED, [])
+    eng.stats.commands[cmd] = eng.stats.commands.get(cmd, 0) + 1
+    eng.send(eng.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+    for m in followups:
+        eng.send(m)
+
+
+def _command_long(eng: "Engine", m) -> int:
+    p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+    command(eng, m, m.command, p, m.target_system, m.target_component)
+    return 0
+
+
+def _command_int(eng: "Engine", m) -> int:
+    p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
+    command(eng, m, m.command, p, m.target_system, m.target_component)
+    return 0
+
+
+def _set_mode(eng: "Engine", m) -> int:
+    if m.target_system != eng.sysid:
+        return 0
+    main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
+    result = eng.autopilot.set_mode(Mode.from_px4(main, sub), eng.t_s) if m.base_mode & 1 else DENIED
+    eng.send(eng.mav.command_ack_encode(mavlink2.MAV_CMD_DO_SET_MODE, result, 0, 0, m.get_srcSystem(),
+                                        m.get_srcComponent()))
+    return 0
+
+
+# --- set-points -------------------------------------------------------------------------------
+def _accept(eng: "Engine", target) -> int:
+    eng.autopilot.setpoint(target, eng.t_s)
+    eng.stats.setpoints += 1
+    return 1
+
+
+def _set_attitude_target(eng: "Engine", m) -> int:
+    if not _for_us(eng, m.target_system, m.target_component):
+        return 0
+    mask = m.type_mask
+    attitude = not mask & 128
+    rates_on = not mask & 1 and not mask & 2
+    q = tuple(float(v) for v in m.q)
+    if not (attitude or rates_on) or (attitude and not all(math.isfinite(v) for v in q)):
+        return 0
+    rates = (math.nan if mask & 1 else m.body_roll_rate, math.nan if mask & 2 else m.body_pitch_rate,
+             math.nan if mask & 4 else m.body_yaw_rate)
+    thrust = None if mask & 64 or not math.isfinite(m.thrust) else float(m.thrust)
+    return _accept(eng, AttitudeTarget(q if attitude else None, rates, thrust, mask))  # type: ignore[arg-type]
+
+
+def _set_actuator_control_target(eng: "Engine", m) -> int:
+    if not _for_us(eng, m.target_system, m.target_component) or m.group_mlx != 0:
+        return 0
+    c = [float(v) if math.isfinite(v) else 0.0 for v in m.controls[:4]]
+    return _accept(eng, ActuatorTarget((c[0], c[1], c[2], c[3])))
+
+
+def _masked(values: tuple, mask: int, first_bit: int) -> tuple:
+    return tuple(math.nan if mask & (1 << (first_bit + k)) else float(v) for k, v in enumerate(values))
+
+
+def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
+    mask = m.type_mask
+    if not frame_ok:
+        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, f"Offboard: frame {m.coordinate_frame} unsupported"))
+        return 0
+    if mask & mavlink2.POSITION_TARGET_TYPEMASK_FORCE_SET:
+        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, "Offboard: force set-points not supported"))
+        return 0
+    pos, vel, acc = _masked(p, mask, 0), _masked((m.vx, m.vy, m.vz), mask, 3), _masked((m.afx, m.afy, m.afz), mask, 6)
+    if all(not math.isfinite(v) for v in (*pos, *vel, *acc)):
+        return 0
+    yaw = math.nan if mask & 1024 else float(m.yaw)
+    yaw_rate = math.nan if mask & 2048 else float(m.yaw_rate)
+    if m.coordinate_frame == mavlink2.MAV_FRAME_BODY_NED:
+        x = eng.plant.x
+        psi = quat.yaw_of(x[6:10])  # type: ignore[arg-type]
+        c, s = math.cos(psi), math.sin(psi)
+        rot = lambda v: (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])  # noqa: E731
+        pos = tuple(a + b for a, b in zip(x[0:3], rot(pos)))
+        vel, acc = rot(vel), rot(acc)
+    return _accept(eng, PositionTarget(pos, vel, acc, yaw, yaw_rate))  # type: ignore[arg-type]
+
+
+def _set_position_target_local_ned(eng: "Engine", m) -> int:
+    if not _for_us(eng, m.target_system, m.target_component):
+        return 0
+    ok = m.coordinate_frame in (mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_NED)
+    return _position_target(eng, m, (m.x, m.y, m.z), ok)
+
+
+def _set_position_target_global_int(eng: "Engine", m) -> int:
+    if not _for_us(eng, m.target_system, m.target_component):
+        return 0
+    frame = m.coordinate_frame
+    n, e = eng.home.local(m.lat_int, m.lon_int)
+    d = -(m.alt - eng.home.alt_m) if frame in GLOBAL_FRAMES_AMSL else -m.alt
+    return _position_target(eng, m, (n, e, d), frame in GLOBAL_FRAMES_AMSL + GLOBAL_FRAMES_REL)
+
+
+# --- parameters, time, ping, signing ------------------------------------------------------------
+def _param_value(eng: "Engine", index: int):
+    p = eng.params.at(index)
+    return eng.mav.param_value_encode(p.name.encode(), p.wire_value(), p.type, len(eng.params), index)
+
+
+def _param_request_list(eng: "Engine", m) -> int:
+    if _for_us(eng, m.target_system, m.target_component):
+        for k in range(len(eng.params)):
+            eng.send(_param_value(eng, k))
+    return 0
+
+
+def _param_name(m) -> str:
+    pid = m.param_id
+    return (pid.decode(errors="replace") if isinstance(pid, bytes) else str(pid)).rstrip("\x00")
+
+
+def _param_request_read(eng: "Engine", m) -> int:
+    if _for_us(eng, m.target_system, m.target_component):
+        k = m.param_index if m.param_index >= 0 else eng.params.index(_param_name(m))
+        if k is not None and eng.params.at(k) is not None:
+            eng.send(_param_value(eng, k))
+    return 0
+
+
+def _param_set(eng: "Engine", m) -> int:
+    if _for_us(eng, m.target_system, m.target_component):
+        name = _param_name(m)
+        k = eng.params.index(name)
+        if k is not None:
+            eng.params.set(name, decode_wire_value(m.param_value, m.param_type))
+            eng.send(_param_value(eng, k))
+    return 0
+
+
+def _timesync(eng: "Engine", m) -> int:
+    if m.tc1 == 0:
+        eng.send(eng.mav.timesync_encode(int(round(eng.t_s * 1e9)), m.ts1))
+    return 0
+
+
+def _ping(eng: "Engine", m) -> int:
+    if m.target_system == 0 and m.target_component == 0:
+        eng.send(eng.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
+    return 0
+
+
+def _setup_signing(eng: "Engine", m) -> int:
+    """Key change: only while signing is on (so the frame was verified), the target is us, and disarmed."""
+    if eng.codec.signing and m.target_system == eng.sysid and not eng.autopilot.armed:
+        key = bytes(m.secret_key)
+        if any(key):
+            eng.codec.enable_signing(key, max(m.initial_timestamp, eng.codec.mav.signing.timestamp))
+        else:
+            eng.codec.disable_signing()
+    return 0
+
+
+HANDLERS: dict[int, Callable[["Engine", object], int]] = {
+    mavlink2.MAVLINK_MSG_ID_COMMAND_LONG: _command_long,
+    mavlink2.MAVLINK_MSG_ID_COMMAND_INT: _command_int,
+    mavlink2.MAVLINK_MSG_ID_SET_MODE: _set_mode,
+    mavlink2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _set_attitude_target,
+    mavlink2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _set_actuator_control_target,
+    mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _set_position_target_local_ned,
+    mavlink2.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: _set_position_target_global_int,
+    mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _param_request_list,
+    mavlink2.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _param_request_read,
+    mavlink2.MAVLINK_MSG_ID_PARAM_SET: _param_set,
+    mavlink2.MAVLINK_MSG_ID_TIMESYNC: _timesync,
+    mavlink2.MAVLINK_MSG_ID_PING: _ping,
+    mavlink2.MAVLINK_MSG_ID_SETUP_SIGNING: _setup_signing,
+}
+
+
+def dispatch(eng: "Engine", msg) -> int:
+    """Handle one decoded message; returns the number of set-points accepted."""
+    fn = HANDLERS.get(msg.get_msgId())
+    return fn(eng, msg) if fn is not None else 0
+
+
+def build_extra(eng: "Engine", msg_id: int):
+    """Messages produced on request only: AUTOPILOT_VERSION, HEARTBEAT; None for anything else."""
+    if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+        return eng.mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                0, 0, 0x5354554201)
+    if msg_id == mavlink2.MAVLINK_MSG_ID_HEARTBEAT:
+        return eng.heartbeat_msg()
+    return None

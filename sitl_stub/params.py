@@ -1,0 +1,170 @@
+"""Plant parameters of the simulated quadrotor (SI units), TOML loading and CLI overrides.
+
+The defaults are the seed's vehicle (m = 2 kg, J = diag(5.1, 5.1, 10.2) 1e-3 kg m^2, l = 0.2 m).
+Normalised MAVLink thrust 0..1 maps linearly onto ``max_thrust_n``; normalised torques -1..1
+(SET_ACTUATOR_CONTROL_TARGET controls[0..2]) map linearly onto ``max_torque_nm``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+GRAVITY_M_S2 = 9.80665
+
+# Reference sensor-noise profile scaled by ``--noise LEVEL`` (1 = an EKF-like output).
+NOISE_PROFILE = {"noise_pos_m": 0.01, "noise_vel_m_s": 0.02, "noise_att_rad": 0.002, "noise_rate_rad_s": 0.005}
+
+
+class ConfigError(ValueError):
+    """A bad parameter value or configuration file (the CLI prints it as one line, exit 2)."""
+
+
+def _vec(value: Any, n: int, name: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in value)
+    except TypeError as exc:
+        raise ConfigError(f"{name} needs {n} numbers, got {value!r}") from exc
+    if len(out) != n:
+        raise ConfigError(f"{name} needs {n} numbers, got {len(out)}")
+    return out
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The plant: rigid-body quadrotor in NED/FRD. All fields SI; noise sigmas are 1-sigma Gaussian."""
+
+    mass_kg: float = 2.0
+    inertia_kgm2: tuple[float, float, float] = (5.1e-3, 5.1e-3, 10.2e-3)
+    arm_length_m: float = 0.2
+    max_thrust_n: float = 39.2
+    max_torque_nm: tuple[float, float, float] = (0.5, 0.5, 0.1)
+    motor_tau_s: float = 0.0
+    drag_linear_n_s_m: float = 0.0
+    drag_angular_nm_s_rad: float = 0.0
+    payload_kg: float = 0.0
+    noise_pos_m: float = 0.0
+    noise_vel_m_s: float = 0.0
+    noise_att_rad: float = 0.0
+    noise_rate_rad_s: float = 0.0
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gravity_m_s2: float = GRAVITY_M_S2
+
+    def __post_init__(self) -> None:
+        for name in ("inertia_kgm2", "max_torque_nm", "wind_ned_m_s"):
+            object.__setattr__(self, name, _vec(getattr(self, name), 3, name))
+        positive = ("mass_kg", "max_thrust_n", "gravity_m_s2")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        if min(self.inertia_kgm2) <= 0 or min(self.max_torque_nm) <= 0:
+            raise ConfigError(f"inertia and max torque must be > 0, got {self.inertia_kgm2}, {self.max_torque_nm}")
+        non_negative = ("arm_length_m", "motor_tau_s", "drag_linear_n_s_m", "drag_angular_nm_s_rad", "payload_kg",
+                        "noise_pos_m", "noise_vel_m_s", "noise_att_rad", "noise_rate_rad_s")
+        for name in non_negative:
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be >= 0, got {value}")
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass the physics uses: vehicle plus the undisclosed payload."""
+        return self.mass_kg + self.payload_kg
+
+    @property
+    def hover_thrust(self) -> float:
+        """Normalised thrust that balances gravity: (m + payload) g / max_thrust (0.500339... by default)."""
+        return self.total_mass_kg * self.gravity_m_s2 / self.max_thrust_n
+
+    def replace(self, **changes: Any) -> "VehicleParams":
+        """A copy with some fields changed (validated)."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ConfigError(f"unknown vehicle parameter(s): {', '.join(sorted(unknown))}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], base: "VehicleParams | None" = None) -> "VehicleParams":
+        """Parameters from a dict of field names (e.g. a TOML table); ``noise`` = level of NOISE_PROFILE."""
+        data = dict(data)
+        changes: dict[str, Any] = {}
+        if "noise" in data:
+            level = float(data.pop("noise"))
+            changes.update({k: v * level for k, v in NOISE_PROFILE.items()})
+        changes.update(data)
+        return (base or cls()).replace(**changes)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "VehicleParams":
+        """Read ``[vehicle]`` (or the top-level keys when there is no such table) of a TOML file."""
+        doc = read_toml(path)
+        table = doc.get("vehicle", {k: v for k, v in doc.items() if not isinstance(v, dict)})
+        return cls.from_mapping(table)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; ConfigError naming the file on any failure."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read config {path}: {exc}") from exc
+
+
+# (flag, field, nargs, help) for every plant parameter.
+_FLAGS = (
+    ("--mass-kg", "mass_kg", None, "vehicle mass the learner may know (kg)"),
+    ("--inertia-kgm2", "inertia_kgm2", 3, "principal inertia IXX IYY IZZ (kg m^2)"),
+    ("--arm-length-m", "arm_length_m", None, "arm length (m; reported as SIM_ARM_L)"),
+    ("--payload-kg", "payload_kg", None, "extra payload mass the learner is not told about (kg)"),
+    ("--max-thrust-n", "max_thrust_n", None, "total thrust at normalised thrust 1 (N)"),
+    ("--max-torque-nm", "max_torque_nm", 3, "torques R P Y at normalised control +-1 (N m)"),
+    ("--motor-tau-s", "motor_tau_s", None, "first-order actuator time constant (s)"),
+    ("--drag-linear", "drag_linear_n_s_m", None, "linear drag on air-relative velocity (N s/m)"),
+    ("--drag-angular", "drag_angular_nm_s_rad", None, "angular damping (N m s/rad)"),
+    ("--noise-pos-m", "noise_pos_m", None, "position noise sigma on published states (m)"),
+    ("--noise-vel-m-s", "noise_vel_m_s", None, "velocity noise sigma (m/s)"),
+    ("--noise-att-rad", "noise_att_rad", None, "attitude noise sigma per Euler angle (rad)"),
+    ("--noise-rate-rad-s", "noise_rate_rad_s", None, "body-rate noise sigma (rad/s)"),
+    ("--wind-ned-m-s", "wind_ned_m_s", 3, "wind N E D (m/s; acts through linear drag)"),
+    ("--gravity-m-s2", "gravity_m_s2", None, "gravity (m/s^2)"),
+)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one flag per plant parameter (default None = keep the TOML/default value)."""
+    group = parser.add_argument_group("vehicle (plant) parameters")
+    for flag, field, nargs, text in _FLAGS:
+        default = getattr(VehicleParams(), field)
+        group.add_argument(flag, dest=field, nargs=nargs, type=_finite, default=None,
+                           help=f"{text}; default {default}")
+    group.add_argument("--noise", dest="noise", type=_finite, default=None,
+                       help="noise level scaling the profile " + ", ".join(f"{k}={v}" for k, v in NOISE_PROFILE.items())
+                       + " (the specific --noise-* flags win)")
+
+
+def apply_vehicle_arguments(params: VehicleParams, args: argparse.Namespace) -> VehicleParams:
+    """Override ``params`` with the flags given on the command line."""
+    changes: dict[str, Any] = {}
+    if getattr(args, "noise", None) is not None:
+        changes.update({k: v * args.noise for k, v in NOISE_PROFILE.items()})
+    for _flag, field, _nargs, _text in _FLAGS:
+        value = getattr(args, field, None)
+        if value is not None:
+            changes[field] = tuple(value) if isinstance(value, list) else value
+    return params.replace(**changes) if changes else params
