@@ -38,6 +38,7 @@ class PeerConfig:
     answer_timesync: bool = True
     seed: int = 0
     mavlink1: bool = False
+    signing_key: bytes | None = None  # sign output and require signed input (PX4 whitelist allowed)
 
 
 class FakeAutopilot:
@@ -45,7 +46,7 @@ class FakeAutopilot:
 
     def __init__(self, config: PeerConfig) -> None:
         self.config = config
-        self.codec = MavlinkCodec(1, 1)
+        self.codec = MavlinkCodec(1, 1, signing_key=config.signing_key)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(config.bind)
         self.sock.settimeout(0.002)
@@ -85,7 +86,11 @@ class FakeAutopilot:
     @property
     def boot_s(self) -> float:
         """The fake vehicle's boot time now (s), ``speed`` x wall time since start."""
-        return (time.monotonic() - self._t0) * self.config.speed
+        return self.boot_at(time.monotonic())
+
+    def boot_at(self, monotonic_s: float) -> float:
+        """The fake vehicle's boot time (s) at a ``time.monotonic()`` instant."""
+        return (monotonic_s - self._t0) * self.config.speed
 
     # -- loop -----------------------------------------------------------------------------------
     def _run(self) -> None:

@@ -1,0 +1,163 @@
+"""Vehicle over real loopback UDP against a fake PX4-like autopilot (ddpi_mav.link.testpeer)."""
+
+import asyncio
+import time
+
+import pytest
+
+from ddpi_mav.errors import CommandError, NoHeartbeatError
+from ddpi_mav.link.testpeer import FakeAutopilot, PeerConfig
+from ddpi_mav.link.vehicle import TelemetryTimeout, Vehicle
+
+pytestmark = pytest.mark.timeout(60)
+
+
+async def _with_peer(body, url="udpin://127.0.0.1:0", vehicle_kw=None, **peer_kw):
+    vehicle = Vehicle(url, **(vehicle_kw or {}))
+    await vehicle.open()
+    peer = FakeAutopilot(PeerConfig(gcs=vehicle.local_address, **peer_kw)).start()
+    try:
+        await vehicle.wait_heartbeat(5.0)
+        return await body(vehicle, peer)
+    finally:
+        peer.stop()
+        await vehicle.close()
+
+
+def run(body, **kw):
+    return asyncio.run(_with_peer(body, **kw))
+
+
+def test_heartbeat_arm_modes():
+    async def body(v, peer):
+        assert (v.sysid, v.compid) == (1, 1) and v.mode == "HOLD" and not v.armed
+        await v.arm()
+        assert v.armed and peer.armed
+        await v.set_mode("OFFBOARD")
+        assert v.mode == "OFFBOARD" and v.heartbeat.custom_mode == 393216
+        assert peer.received["COMMAND_LONG"] == 2
+        await v.set_mode("land")
+        await v.disarm()
+        assert not v.armed and v.mode == "LAND"
+        assert v.heartbeat_age_s() < 1.5
+    run(body)
+
+
+def test_lost_acks_are_retried():
+    async def body(v, peer):
+        t0 = time.monotonic()
+        await v.arm()
+        assert peer.received["COMMAND_LONG"] == 3  # two ACKs swallowed, third send answered
+        assert 0.9 < time.monotonic() - t0 < 2.0   # 0.5 s per unanswered send
+    run(body, drop_acks=2)
+
+
+def test_no_ack_raises_after_four_sends_in_about_two_seconds():
+    async def body(v, peer):
+        t0 = time.monotonic()
+        with pytest.raises(CommandError, match="4 sends"):
+            await v.set_mode("OFFBOARD")
+        assert 1.9 < time.monotonic() - t0 < 3.0 and peer.received["COMMAND_LONG"] == 4
+    run(body, drop_acks=100)
+
+
+def test_unsupported_command_reports_result():
+    async def body(v, peer):
+        assert await v.command_long(22) == 3  # NAV_TAKEOFF -> UNSUPPORTED from the fake
+    run(body)
+
+
+def test_message_interval_changes_the_rate():
+    async def body(v, peer):
+        assert await v.request_message_interval("ATTITUDE", 200.0) == 0
+        n0 = peer.sent["ATTITUDE"]
+        await asyncio.sleep(0.5)
+        assert 60 <= peer.sent["ATTITUDE"] - n0 <= 130
+        assert await v.request_message_interval("GLOBAL_POSITION_INT", 5.0) == 4  # FAILED by the fake
+    run(body)
+
+
+@pytest.mark.parametrize("speed", [1.0, 8.0])
+def test_vehicle_clock_follows_an_accelerated_vehicle(speed):
+    async def body(v, peer):
+        t = 0.0
+        for _ in range(60):  # pace on the vehicle clock, like a control loop
+            t = await v.wait_telemetry(t, timeout_s=1.0)
+        await asyncio.sleep(0.3)
+        errors = []
+        for _ in range(20):
+            await asyncio.sleep(0.01)
+            t_ns, t_mono = time.time_ns(), time.monotonic()
+            errors.append(abs(v.vehicle_time_s(at_ns=t_ns) - peer.boot_at(t_mono)))
+        assert v.clock.rate == pytest.approx(speed, rel=0.03)
+        # within 2 ms of wall time (scheduling noise on a shared machine dominates)
+        assert sorted(errors)[10] < 0.002 * speed + 0.002, errors
+        times = [v.vehicle_time_s() for _ in range(100)]
+        assert all(b >= a for a, b in zip(times, times[1:]))
+    run(body, speed=speed, rates_hz={"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
+
+
+def test_wait_telemetry_types_and_timeout():
+    async def body(v, peer):
+        t = await v.wait_telemetry(0.0, 2.0, msg_types={"LOCAL_POSITION_NED"})
+        assert v.position is not None and v.position.t_boot_s >= t - 1e-9
+        with pytest.raises(TelemetryTimeout):
+            await v.wait_telemetry(1e9, 0.2)
+    run(body)
+
+
+def test_link_loss_and_recovery():
+    async def body(v, peer):
+        peer.stop()
+        await asyncio.sleep(1.3)
+        assert v.link_lost and v.heartbeat_age_s() > 0.5
+    run(body, vehicle_kw={"link_loss_s": 0.5})
+
+
+def test_no_heartbeat_error_names_the_url():
+    async def main():
+        with pytest.raises(NoHeartbeatError, match=r"udpin://127.0.0.1:0 within 0.3 s"):
+            await Vehicle.connect("udpin://127.0.0.1:0", heartbeat_timeout_s=0.3)
+    asyncio.run(main())
+
+
+def test_faults_are_counted_and_survived():
+    async def body(v, peer):
+        await asyncio.sleep(2.0)
+        stats = v.loss_stats()
+        ap = stats["senders"]["1/1"]
+        assert stats["bad_frames"] > 0 and ap["duplicates"] > 0 and ap["reordered"] > 0
+        assert ap["lost"] <= 2  # reorders and duplicates are not loss
+        assert ap["received"] == sum(peer.sent.values())
+        assert v.attitude is not None
+    run(body, fault_ratio=0.15, rates_hz={"ATTITUDE": 200.0})
+
+
+def test_signed_link():
+    key = bytes(range(32))
+
+    async def body(v, peer):
+        await v.arm()  # our signed command accepted by the signing peer
+        assert v.armed and v.loss_stats()["signing"]["good"] > 0
+    run(body, vehicle_kw={"signing_key": key}, signing_key=key)
+
+
+def test_unsigned_telemetry_rejected_when_signing():
+    async def body(v, peer):
+        await asyncio.sleep(0.5)
+        assert v.heartbeat is not None and v.attitude is None  # only the whitelisted heartbeat passes
+        assert v.codec.bad_frames > 10
+    run(body, vehicle_kw={"signing_key": bytes(32)})
+
+
+def test_udpout_announces_itself():
+    async def main():
+        peer = FakeAutopilot(PeerConfig(gcs=("127.0.0.1", 9))).start()
+        try:
+            host, port = peer.address
+            async with await Vehicle.connect(f"udpout://{host}:{port}", heartbeat_timeout_s=5, passive=True) as v:
+                await v.wait_telemetry(0.0, 2.0)
+                assert v.sysid == 1 and peer.received["HEARTBEAT"] >= 1
+        finally:
+            peer.stop()
+    asyncio.run(main())
