@@ -36,6 +36,7 @@ class TelemetryLogger:
         self.held_dropped = 0
         self._held: list[tuple[Any, int]] = []
         self._boot_of: dict[type, Any] = {}
+        self._last_estimate: dict[type, float] = {}
         self._task: asyncio.Task | None = None
         self.error: BaseException | None = None
 
@@ -86,9 +87,11 @@ class TelemetryLogger:
         if boot_of is None:
             boot_of = self._boot_of[cls] = boot_time_getter(cls)
         t_boot = boot_of(msg)
-        if t_boot is None:
+        if t_boot is None:  # no own timestamp: the clock estimate, kept monotonic per message type
             estimate = vehicle.vehicle_time_s(at_ns=t_recv_ns)
-            t_boot = None if math.isnan(estimate) else estimate
+            if not math.isnan(estimate):
+                t_boot = max(estimate, self._last_estimate.get(cls, -math.inf))
+                self._last_estimate[cls] = t_boot
         self.log.write_mavlink(msg, t_recv_ns, t_boot)
         self.written += 1
 
