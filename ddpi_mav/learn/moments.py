@@ -1,0 +1,327 @@
+"""Trajectories and the window moments of the off-policy Bellman equation (ALGORITHM §2).
+
+With ``u_i = W_i' psi`` every row of the policy-iteration least-squares problem is a fixed
+linear combination of window moments that do not depend on the iteration (nor on lambda, Q)::
+
+    dphi_k = phi(X(t_k+w)) - phi(X(t_k))                        (l_phi)
+    mono_k = int mu(X)   for the distinct monomials mu among phi, psi_a psi_b and X'QX
+    N_k    = int psi u'  (u held: kron(u_j, int psi) per interval, exact)
+
+(and, for a callable initial policy ``u_0``, ``int psi u_0'`` and ``int u_0' R u_0``).
+State integrals use the trapezoid rule on the logged time stamps, interval by interval; the
+input is the zero-order hold ``u[k]`` on ``[t[k], t[k+1])``. The stacked moment matrix is
+compressed once by a streaming (chunked) Householder QR: only its small triangular factor is
+kept, so memory and the cost of each iteration do not grow with the log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dgeqrt
+
+from ddpi_mav.errors import DataError
+from ddpi_mav.learn.basis import PolynomialBasis
+
+FloatArray = NDArray[np.float64]
+PolicyFn = Callable[[FloatArray], FloatArray]
+
+#: windows / samples per chunk of the streaming QR (bounds the working memory; ~2k rows is fastest)
+CHUNK_WINDOWS = 2048
+CHUNK_SAMPLES = 16384
+
+
+def _finite_check(name: str, a: FloatArray) -> None:
+    bad = np.argwhere(~np.isfinite(a))
+    if bad.size:
+        idx = tuple(int(i) for i in bad[0])
+        raise DataError(f"{name}[{', '.join(map(str, idx))}] = {a[idx]!r} is not finite (sample index {idx[0]})")
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Samples of one run: times ``t`` (N,) s, augmented states ``X`` (N, n), inputs ``u``.
+
+    ``u`` is (N, m) or (N-1, m) (a 1-D array means m = 1); ``u[k]`` is the input held on
+    ``[t[k], t[k+1])`` (zero-order hold, how set-points act), so a last row is ignored.
+    Time must be strictly increasing; spacing may be non-uniform. Raises
+    :class:`~ddpi_mav.errors.DataError` naming the offending index.
+    """
+
+    t: FloatArray
+    X: FloatArray
+    u: FloatArray
+    u_hold: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t, dtype=float)
+        X = np.array(self.X, dtype=float)
+        u = np.array(self.u, dtype=float)
+        if t.ndim != 1:
+            raise DataError(f"t must be 1-D (N,), got shape {t.shape}")
+        n = t.shape[0]
+        if n < 2:
+            raise DataError(f"a trajectory needs at least 2 samples, got {n}")
+        X = X.reshape(-1, 1) if X.ndim == 1 else X
+        u = u.reshape(-1, 1) if u.ndim == 1 else u
+        if X.ndim != 2 or X.shape[0] != n:
+            raise DataError(f"X must have shape ({n}, n) to match t, got {X.shape}")
+        if u.ndim != 2 or u.shape[0] not in (n, n - 1):
+            raise DataError(f"u must have shape ({n}, m) or ({n - 1}, m) to match t, got {u.shape}")
+        if X.shape[1] < 1 or u.shape[1] < 1:
+            raise DataError(f"X and u need at least one column, got {X.shape} and {u.shape}")
+        for name, a in (("t", t), ("X", X), ("u", u[: n - 1])):
+            _finite_check(name, a)
+        dt = np.diff(t)
+        bad = np.flatnonzero(dt <= 0)
+        if bad.size:
+            k = int(bad[0]) + 1
+            raise DataError(f"time not strictly increasing at index {k}: t[{k}] = {t[k]!r} <= t[{k - 1}] = {t[k - 1]!r}")
+        for a in (t, X, u):
+            a.setflags(write=False)
+        hold = u[: n - 1]
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "X", X)
+        object.__setattr__(self, "u", u)
+        object.__setattr__(self, "u_hold", hold)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def n_states(self) -> int:
+        return int(self.X.shape[1])
+
+    @property
+    def n_inputs(self) -> int:
+        return int(self.u.shape[1])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+
+def window_starts(n_samples: int, window: int, stride: int) -> NDArray[np.int64]:
+    """Start indices of windows of ``window`` hold intervals every ``stride`` samples (none spans the end)."""
+    last = n_samples - 1 - window
+    return np.arange(0, last + 1, stride, dtype=np.int64) if last >= 0 else np.zeros(0, dtype=np.int64)
+
+
+def samples_for(traj: Trajectory, seconds: float | None) -> int:
+    """Hold intervals closest to ``seconds`` at the median spacing (ties up; at least 1; None -> 1)."""
+    if seconds is None:
+        return 1
+    return max(1, int(np.floor(seconds / float(np.median(np.diff(traj.t))) + 0.5 + 1e-9)))
+
+
+@dataclass(frozen=True, eq=False)
+class MomentLayout:
+    """Columns of the moment matrix and how each iteration's least-squares problem is built from them.
+
+    Columns: ``dphi`` (critic differences over the window), ``mono`` (window integrals of the
+    distinct monomials among ``phi``, ``psi_a psi_b`` and ``X'QX``), ``N`` (``int psi u'``, row-major
+    (l_psi, m)) and, for a callable initial policy, ``N0`` (``int psi u_0'``) and ``r0`` (``int u_0'Ru_0``).
+    """
+
+    l_phi: int
+    l_psi: int
+    m: int
+    with_u0: bool
+    monomials: PolynomialBasis
+    phi_index: NDArray[np.int64]  # (l_phi,) monomial column of each critic term
+    pair_index: NDArray[np.int64]  # (l_psi, l_psi) monomial column of psi_a psi_b
+    q_coef: FloatArray  # (n_mono,) X'QX = q_coef . monomials(X)
+
+    @classmethod
+    def build(cls, critic: PolynomialBasis, actor: PolynomialBasis, Q: FloatArray, m: int, with_u0: bool) -> MomentLayout:
+        n = critic.n_vars
+        pairs = (actor.exponents[:, None, :] + actor.exponents[None, :, :]).reshape(-1, n)
+        eye = np.eye(n, dtype=np.int64)
+        iq, jq = np.nonzero(np.triu(Q))
+        quad = eye[iq] + eye[jq]
+        index: dict[tuple[int, ...], int] = {}
+        for row in np.vstack([critic.exponents, pairs, quad]):
+            index.setdefault(tuple(int(v) for v in row), len(index))
+        monomials = PolynomialBasis.from_exponents(np.array(list(index), dtype=np.int64))
+        look = np.array([index[tuple(int(v) for v in r)] for r in np.vstack([critic.exponents, pairs, quad])])
+        l_phi, l = critic.n_features, actor.n_features
+        q_coef = np.zeros(monomials.n_features)
+        np.add.at(q_coef, look[l_phi + l * l :], np.where(iq == jq, 1.0, 2.0) * Q[iq, jq])
+        return cls(l_phi, l, m, with_u0, monomials, look[:l_phi], look[l_phi : l_phi + l * l].reshape(l, l), q_coef)
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        sizes = [("dphi", self.l_phi), ("mono", self.monomials.n_features), ("N", self.l_psi * self.m)]
+        if self.with_u0:
+            sizes += [("N0", self.l_psi * self.m), ("r0", 1)]
+        out, start = {}, 0
+        for name, size in sizes:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+    @property
+    def n_moments(self) -> int:
+        return list(self.slices.values())[-1].stop
+
+    @property
+    def n_unknowns(self) -> int:
+        return self.l_phi + self.l_psi * self.m
+
+    def gram(self, total: FloatArray) -> FloatArray:
+        """``int psi psi'`` over the data from the summed moment rows."""
+        return total[self.slices["mono"]][self.pair_index]
+
+    def design_map(self, W: FloatArray | None, R: FloatArray, discount: float) -> FloatArray:
+        """Map ``T`` with ``[Lambda | Upsilon] = M @ T`` for the iteration with actor weights ``W``.
+
+        ``W=None`` is the callable initial policy (its ``N0``/``r0`` moments). Unknowns are
+        ``[w_V, W_u.ravel()]`` with ``W_u`` (l_psi, m) row-major; the equation of window k is
+        ``(dphi - lambda int phi) w_V - 2 sum int psi' W_u R (u_i - u) = -int (X'QX + u_i'R u_i)``.
+        """
+        sl, l_phi, l, m = self.slices, self.l_phi, self.l_psi, self.m
+        p = self.n_unknowns
+        mono = sl["mono"].start
+        T = np.zeros((self.n_moments, p + 1))
+        T[sl["dphi"], :l_phi] = np.eye(l_phi)
+        T[mono + self.phi_index, np.arange(l_phi)] -= discount
+        twoR = np.kron(np.eye(l), 2.0 * R)
+        T[sl["N"], l_phi:p] = twoR
+        T[sl["mono"], p] = -self.q_coef
+        if W is None:
+            T[sl["N0"], l_phi:p] = -twoR
+            T[sl["r0"], p] = -1.0
+            return T
+        rows = np.broadcast_to((mono + self.pair_index)[:, :, None], (l, l, m))
+        cols = np.broadcast_to(l_phi + np.arange(l)[:, None, None] * m + np.arange(m)[None, None, :], (l, l, m))
+        np.add.at(T, (rows.ravel(), cols.ravel()), np.broadcast_to(-2.0 * (W @ R)[None], (l, l, m)).ravel())
+        np.add.at(T[:, p], (mono + self.pair_index).ravel(), -(W @ R @ W.T).ravel())
+        return T
+
+
+@dataclass
+class Moments:
+    """Compressed moments of a dataset: the triangular factor of the stacked moment matrix and totals."""
+
+    layout: MomentLayout
+    R: FloatArray  # (n_moments, n_moments) upper triangular, M = Q R
+    total: FloatArray  # (n_moments,) sum of all window rows (total integrals)
+    n_windows: int
+    n_samples: int
+    window_samples: list[int]
+    stride_samples: list[int]
+    excitation_ratio: float  # ||u - best W' psi(X)|| / ||u|| over the samples (0 = no exploration)
+
+
+class _StreamingQR:
+    """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR)."""
+
+    def __init__(self, n_cols: int) -> None:
+        self.R = np.zeros((0, n_cols))
+
+    def add(self, rows: FloatArray) -> None:
+        if rows.shape[0]:
+            n = rows.shape[1]
+            stacked = np.asfortranarray(np.vstack([self.R, rows]))
+            nb = max(1, min(32, n, stacked.shape[0]))
+            factored, _, info = dgeqrt(nb, stacked, overwrite_a=1)  # compact-WY Householder QR
+            if info != 0:
+                raise RuntimeError(f"LAPACK dgeqrt failed (info {info})")
+            self.R = np.triu(factored[:n])
+
+    def factor(self) -> FloatArray:
+        n = self.R.shape[1]
+        out = np.zeros((n, n))
+        out[: self.R.shape[0]] = self.R
+        return out
+
+
+def _trapz_intervals(values: FloatArray, h: FloatArray) -> FloatArray:
+    """Per-interval trapezoid integrals of sampled values (n_s, d) -> (n_s - 1, d)."""
+    out = values[:-1] + values[1:]
+    out *= (0.5 * h)[:, None]
+    return out
+
+
+def _window_sum(rows: FloatArray, starts: NDArray[np.int64], window: int) -> FloatArray:
+    """Sums of ``window`` consecutive interval rows beginning at each start."""
+    n = len(starts)
+    if window == 1:
+        return rows[starts]
+    if n > 1 and starts[1] - starts[0] == window:  # contiguous, non-overlapping windows
+        s0 = int(starts[0])
+        blocks = rows[s0 : s0 + n * window].reshape(n, window, -1)
+        out = blocks[:, 0] + blocks[:, 1]
+        for j in range(2, window):
+            out += blocks[:, j]
+        return out
+    out = rows[starts]
+    for j in range(1, window):
+        out += rows[starts + j]
+    return out
+
+
+def _chunk_rows(
+    traj: Trajectory, a: int, b: int, starts: NDArray[np.int64], window: int, lay: MomentLayout,
+    actor: PolynomialBasis, R: FloatArray, u0: PolicyFn | None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Moment rows (layout order) of the windows starting at ``starts`` (all inside samples a..b)."""
+    X = traj.X[a : b + 1]
+    u = traj.u_hold[a:b]
+    h = np.diff(traj.t[a : b + 1])
+    s0 = starts - a
+    psi = actor(X)
+    F = lay.monomials(X)
+    held = (_trapz_intervals(psi, h)[:, :, None] * u[:, None, :]).reshape(len(h), -1)  # u held: exact
+    sl = lay.slices
+    rows = np.empty((len(starts), lay.n_moments))
+    rows[:, sl["dphi"]] = F[s0 + window][:, lay.phi_index] - F[s0][:, lay.phi_index]
+    rows[:, sl["mono"]] = _window_sum(_trapz_intervals(F, h), s0, window)
+    rows[:, sl["N"]] = _window_sum(held, s0, window)
+    if u0 is not None:
+        u0x = np.asarray(u0(X), dtype=float).reshape(len(X), lay.m)
+        extra = np.hstack([(psi[:, :, None] * u0x[:, None, :]).reshape(len(X), -1), np.sum((u0x @ R) * u0x, axis=1)[:, None]])
+        rows[:, sl["N0"].start :] = _window_sum(_trapz_intervals(extra, h), s0, window)
+    return rows, psi[:-1], u
+
+
+def compute_moments(
+    trajectories: Sequence[Trajectory], critic: PolynomialBasis, actor: PolynomialBasis,
+    Q: FloatArray, R: FloatArray, window_s: float | None = None, stride_s: float | None = None,
+    initial_policy: PolicyFn | None = None,
+) -> Moments:
+    """Window moments of every trajectory, compressed by a streaming QR (windows never span two runs)."""
+    m = trajectories[0].n_inputs
+    lay = MomentLayout.build(critic, actor, Q, m, initial_policy is not None)
+    moment_qr = _StreamingQR(lay.n_moments)
+    excite_qr = _StreamingQR(actor.n_features + m)
+    total = np.zeros(lay.n_moments)
+    u_energy = 0.0
+    n_windows = n_samples = 0
+    wins, strides = [], []
+    for traj in trajectories:
+        window = samples_for(traj, window_s)
+        stride = samples_for(traj, stride_s) if stride_s is not None else window
+        wins.append(window)
+        strides.append(stride)
+        starts = window_starts(traj.n_samples, window, stride)
+        n_samples += traj.n_samples
+        per_chunk = max(1, min(CHUNK_WINDOWS, CHUNK_SAMPLES // stride))
+        for c0 in range(0, len(starts), per_chunk):
+            chunk = starts[c0 : c0 + per_chunk]
+            a, b = int(chunk[0]), int(chunk[-1]) + window
+            rows, psi, u = _chunk_rows(traj, a, b, chunk, window, lay, actor, R, initial_policy)
+            moment_qr.add(rows)
+            total += rows.sum(axis=0)
+            n_windows += rows.shape[0]
+            keep = slice(0, min(len(u), stride * len(chunk)))
+            excite_qr.add(np.hstack([psi[keep], u[keep]]))
+            u_energy += float(np.sum(u[keep] ** 2))
+    R_ex = excite_qr.factor()
+    resid = float(np.sum(R_ex[actor.n_features :, actor.n_features :] ** 2))
+    ratio = float(np.sqrt(resid / u_energy)) if u_energy > 0 else 0.0
+    return Moments(lay, moment_qr.factor(), total, n_windows, n_samples, wins, strides, ratio)

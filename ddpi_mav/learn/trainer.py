@@ -1,0 +1,265 @@
+"""Off-policy, discounted policy iteration from recorded data (ALGORITHM §2).
+
+:class:`PolicyIterationTrainer` follows scikit-learn conventions: parameters are stored by
+``__init__`` and validated by :meth:`~PolicyIterationTrainer.fit`, learned attributes end in
+``_``. Moments are computed and QR-compressed once per dataset (:mod:`ddpi_mav.learn.moments`);
+each iteration only maps them to the small least-squares problem of that iteration, scales its
+columns and solves it by a truncated SVD (minimum norm along undetermined directions).
+
+Identifiability: directions the data cannot determine (scaled singular value below
+``rank_rtol`` times the largest, i.e. beyond the condition limit) are fine as long as they do
+not change the policy on the data (e.g. reference terms obeying exact relations along one
+reference). A direction that does change the policy on the data, too few windows, or an input
+that is a plain function of the state (no exploration) raise
+:class:`~ddpi_mav.errors.InsufficientExcitationError`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
+from ddpi_mav.learn.basis import PolynomialBasis
+from ddpi_mav.learn.moments import MomentLayout, Moments, Trajectory, compute_moments
+
+FloatArray = NDArray[np.float64]
+IterationCallback = Callable[[int, float, float], Any]
+
+#: the applied input must not be a function of the state in the actor basis to better than this
+MIN_EXCITATION = 1e-6
+#: an undetermined direction whose policy change on the data exceeds this fraction is an error
+POLICY_EFFECT_LIMIT = 1e-6
+#: a weight whose (scaled) null-space component exceeds this is reported as undetermined
+UNDETERMINED_COMPONENT = 1e-3
+
+
+@dataclass
+class _Solution:
+    theta: FloatArray
+    residual: float
+    rank: int
+    condition: float
+    condition_full: float
+    null_scaled: FloatArray  # (p, d) orthonormal null directions in column-scaled coordinates
+    scale: FloatArray  # (p,) column norms used for scaling
+
+
+def _solve(Rm: FloatArray, T: FloatArray, rank_rtol: float) -> _Solution:
+    """Column-scaled, truncated-SVD least squares of ``min ||Rm T[:, :p] theta - Rm T[:, p]||``."""
+    A = Rm @ T[:, :-1]
+    b = Rm @ T[:, -1]
+    norms = np.linalg.norm(A, axis=0)
+    zero = norms <= 1e-14 * max(float(norms.max()), 1e-300)
+    scale = np.where(zero, 1.0, norms)
+    As = np.where(zero, 0.0, A / scale)
+    U, s, Vt = np.linalg.svd(As, full_matrices=False)
+    rank = int(np.sum(s > rank_rtol * s[0])) if s[0] > 0 else 0
+    coef = (U[:, :rank].T @ b) / s[:rank]
+    theta = (Vt[:rank].T @ coef) / scale
+    b_norm = float(np.linalg.norm(b))
+    residual = float(np.linalg.norm(A @ theta - b)) / (b_norm if b_norm > 0 else 1.0)
+    condition = float(s[0] / s[rank - 1]) if rank else float("inf")
+    condition_full = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    return _Solution(theta, residual, rank, condition, condition_full, Vt[rank:].T, scale)
+
+
+def policy_effect(sol: _Solution, G: FloatArray, l_phi: int, m: int) -> float:
+    """Largest change of the policy on the data along an undetermined direction.
+
+    For actor directions ``dW`` in the null space, the ratio ``int |dW' psi|^2 / sum_a G_aa |dW_a|^2``
+    (``G = int psi psi'`` over the data): ~0 when the direction only mixes basis terms that are
+    dependent on the data (harmless), O(1) when the data leave the policy itself undetermined.
+    """
+    Z = sol.null_scaled[l_phi:]
+    if Z.size == 0:
+        return 0.0
+    _, sig, Vt = np.linalg.svd(Z, full_matrices=False)
+    keep = sig > 1e-6
+    if not np.any(keep):
+        return 0.0
+    theta = (Z @ Vt[keep].T) / sol.scale[l_phi:, None]
+    Wd = theta.reshape(G.shape[0], m, -1)
+    A_e = np.einsum("ajd,ab,bje->de", Wd, G, Wd)
+    B_e = np.einsum("ajd,a,aje->de", Wd, np.diag(G), Wd)
+    w, V = np.linalg.eigh(B_e)
+    ok = w > 1e-12 * max(float(w.max()), 0.0)
+    if not np.any(ok) or w.max() <= 0:
+        return 0.0
+    Vk = V[:, ok] / np.sqrt(w[ok])
+    return float(max(np.linalg.eigvalsh(Vk.T @ A_e @ Vk).max(), 0.0))
+
+
+def _matrix(name: str, value: ArrayLike, shape: tuple[int, int]) -> FloatArray:
+    a = np.atleast_2d(np.asarray(value, dtype=float))
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name} must be a finite {shape[0]}x{shape[1]} matrix, got shape {a.shape}")
+    if not np.allclose(a, a.T, rtol=1e-10, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+        raise ConfigError(f"{name} must be symmetric")
+    return 0.5 * (a + a.T)
+
+
+class PolicyIterationTrainer:
+    """Learn ``V = w' phi(X)`` and ``u = W' psi(X)`` of the discounted optimal control problem from data.
+
+    Parameters
+    ----------
+    Q : (n, n) state weight on the (augmented) state, e.g. ``blkdiag(Q_e, 0)``.
+    R : (m, m) input weight, symmetric positive definite.
+    discount : lambda >= 0, 1/s.
+    critic, actor : :class:`~ddpi_mav.learn.basis.PolynomialBasis` on the n state variables.
+    initial_policy : admissible policy, actor weights (n_actor, m) or a callable ``X (N, n) -> (N, m)``.
+    window_s : integration window in seconds (rounded to whole hold intervals at each trajectory's
+        median spacing); None = one interval per window.
+    stride_s : spacing of window starts in seconds; None = ``window_s`` (non-overlapping).
+    tol : stop when ``||W_{i+1} - W_i|| / ||W_{i+1}|| < tol``.
+    max_iter : iteration limit.
+    patience : plateau rule, stop when the change has not reached a new minimum for this many iterations.
+    rank_rtol : scaled singular values below ``rank_rtol * s_max`` are undetermined (condition limit 1/rank_rtol).
+    var_names : names of the state variables for diagnostics (default x1..xn).
+    on_iteration : optional ``callback(iteration, weight_change, residual)`` after every iteration.
+    """
+
+    def __init__(
+        self, Q: ArrayLike, R: ArrayLike, discount: float, critic: PolynomialBasis, actor: PolynomialBasis,
+        initial_policy: ArrayLike | Callable[[FloatArray], FloatArray], window_s: float | None = None,
+        stride_s: float | None = None, tol: float = 1e-8, max_iter: int = 50, *, patience: int = 3,
+        rank_rtol: float = 1e-10, var_names: Sequence[str] | None = None,
+        on_iteration: IterationCallback | None = None,
+    ) -> None:
+        self.Q, self.R, self.discount = Q, R, discount
+        self.critic, self.actor, self.initial_policy = critic, actor, initial_policy
+        self.window_s, self.stride_s, self.tol, self.max_iter = window_s, stride_s, tol, max_iter
+        self.patience, self.rank_rtol, self.var_names, self.on_iteration = patience, rank_rtol, var_names, on_iteration
+
+    # ---------------------------------------------------------------- validation
+    def _validate(self, trajectories: Sequence[Trajectory]) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+        if not trajectories or not all(isinstance(t, Trajectory) for t in trajectories):
+            raise DataError("fit() needs a Trajectory or a non-empty list of Trajectory objects")
+        n, m = trajectories[0].n_states, trajectories[0].n_inputs
+        for i, tr in enumerate(trajectories):
+            if (tr.n_states, tr.n_inputs) != (n, m):
+                raise DataError(f"trajectory {i} has {tr.n_states} states / {tr.n_inputs} inputs, trajectory 0 has {n} / {m}")
+        for name, basis in (("critic", self.critic), ("actor", self.actor)):
+            if getattr(basis, "n_vars", None) != n:
+                raise ConfigError(f"{name} basis is on {getattr(basis, 'n_vars', '?')} variables, the data have {n} states")
+        Q = _matrix("Q", self.Q, (n, n))
+        R = _matrix("R", self.R, (m, m))
+        if np.linalg.eigvalsh(R).min() <= 0:
+            raise ConfigError("R must be positive definite")
+        if not (np.isfinite(self.discount) and self.discount >= 0):
+            raise ConfigError(f"discount must be finite and >= 0, got {self.discount}")
+        for name, v in (("window_s", self.window_s), ("stride_s", self.stride_s)):
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be positive, got {v}")
+        if not (self.tol > 0 and int(self.max_iter) >= 1 and int(self.patience) >= 1 and 0 < self.rank_rtol < 1):
+            raise ConfigError("tol > 0, max_iter >= 1, patience >= 1 and 0 < rank_rtol < 1 are required")
+        if callable(self.initial_policy):
+            return Q, R, None
+        W0 = np.asarray(self.initial_policy, dtype=float)
+        W0 = W0.reshape(-1, 1) if W0.ndim == 1 and m == 1 else W0
+        if W0.shape != (self.actor.n_features, m) or not np.all(np.isfinite(W0)):
+            raise ConfigError(f"initial_policy weights must be finite, shape ({self.actor.n_features}, {m}), got {W0.shape}")
+        return Q, R, W0
+
+    # ---------------------------------------------------------------- fitting
+    def fit(self, trajectories: Trajectory | Sequence[Trajectory]) -> PolicyIterationTrainer:
+        """Run policy iteration on one trajectory or several (windows never span two)."""
+        trajs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
+        Q, R, W = self._validate(trajs)
+        u0 = self.initial_policy if W is None else None
+        mom = compute_moments(trajs, self.critic, self.actor, Q, R, self.window_s, self.stride_s, u0)
+        lay = mom.layout
+        p = lay.n_unknowns
+        names = self._unknown_names(lay)
+        if mom.n_windows < p:
+            raise InsufficientExcitationError(
+                f"fewer windows than unknowns: {mom.n_windows} windows for {p} unknowns "
+                f"({lay.l_phi} critic + {lay.l_psi * lay.m} actor weights); record more data or use shorter windows/stride")
+        if mom.excitation_ratio < MIN_EXCITATION:
+            raise InsufficientExcitationError(
+                f"no exploration in the data: the applied input is a function of the state in the actor basis "
+                f"(unexplained input fraction {mom.excitation_ratio:.1e} < {MIN_EXCITATION:.0e}), so the policy is "
+                "not determined; add exploration noise to the behaviour input")
+        G = lay.gram(mom.total)
+        self.history_: list[dict[str, float]] = []
+        best, since_best, reason = np.inf, 0, "max_iter"
+        w_V = np.zeros(lay.l_phi)
+        for it in range(1, int(self.max_iter) + 1):
+            sol = _solve(mom.R, lay.design_map(W, R, float(self.discount)), self.rank_rtol)
+            self._check_policy(sol, G, lay, names, it)
+            w_V, W_new = sol.theta[: lay.l_phi], sol.theta[lay.l_phi :].reshape(lay.l_psi, lay.m)
+            change = float(np.linalg.norm(W_new - W) / max(np.linalg.norm(W_new), 1e-300)) if W is not None else float("inf")
+            W = W_new
+            self.history_.append({"iteration": it, "weight_change": change, "residual": sol.residual,
+                                  "rank": sol.rank, "condition": sol.condition})
+            if self.on_iteration is not None:
+                self.on_iteration(it, change, sol.residual)
+            if change < self.tol:
+                reason = "tol"
+                break
+            if np.isfinite(change):
+                best, since_best = (change, 0) if change < best else (best, since_best + 1)
+            if since_best >= int(self.patience):
+                reason = "plateau"
+                break
+        self.critic_weights_, self.actor_weights_ = w_V, W
+        self.n_iter_, self.stop_reason_ = len(self.history_), reason
+        self.converged_ = reason == "tol" or (reason == "plateau" and best < np.sqrt(self.tol))
+        self.n_features_in_ = trajs[0].n_states
+        self.diagnostics_ = self._diagnostics(sol, mom, names, len(trajs))
+        return self
+
+    def _unknown_names(self, lay: MomentLayout) -> list[str]:
+        critic = [f"V:{s}" for s in self.critic.names(self.var_names)]
+        actor = [f"u{j + 1}:{s}" for s in self.actor.names(self.var_names) for j in range(lay.m)]
+        return critic + actor
+
+    def _check_policy(self, sol: _Solution, G: FloatArray, lay: MomentLayout, names: list[str], it: int) -> None:
+        effect = policy_effect(sol, G, lay.l_phi, lay.m)
+        if effect > POLICY_EFFECT_LIMIT:
+            p = sol.theta.shape[0]
+            bad = [names[j] for j in _undetermined(sol) if j >= lay.l_phi]
+            shown = ", ".join(bad[:8]) + (f", ... ({len(bad)} in all)" if len(bad) > 8 else "")
+            raise InsufficientExcitationError(
+                f"the policy is not determined by the data (iteration {it}): rank {sol.rank} of {p} unknowns, "
+                f"column-scaled condition number {sol.condition_full:.2e} (limit {1 / self.rank_rtol:.0e}), "
+                f"policy change along undetermined directions {effect:.2e}; undetermined actor terms: {shown}; "
+                "add exploration or more varied data")
+
+    def _diagnostics(self, sol: _Solution, mom: Moments, names: list[str], n_traj: int) -> dict[str, Any]:
+        lay = mom.layout
+        return {
+            "windows": mom.n_windows, "unknowns": int(sol.theta.shape[0]), "rank": sol.rank,
+            "condition": sol.condition, "condition_full": sol.condition_full,
+            "undetermined_terms": [names[j] for j in _undetermined(sol)],
+            "excitation": mom.excitation_ratio, "samples": mom.n_samples, "trajectories": n_traj,
+            "window_samples": mom.window_samples, "stride_samples": mom.stride_samples,
+            "critic_terms": lay.l_phi, "actor_terms": lay.l_psi, "inputs": lay.m,
+            "stop_reason": self.stop_reason_, "residual": self.history_[-1]["residual"],
+        }
+
+    # ---------------------------------------------------------------- prediction
+    def _fitted(self) -> None:
+        if not hasattr(self, "actor_weights_"):
+            raise RuntimeError("this PolicyIterationTrainer is not fitted yet; call fit() first")
+
+    def value(self, X: ArrayLike) -> FloatArray:
+        """Learned value ``V(X)``: X (N, n) -> (N,)."""
+        self._fitted()
+        return np.atleast_2d(self.critic(np.atleast_2d(X))) @ self.critic_weights_
+
+    def policy(self, X: ArrayLike) -> FloatArray:
+        """Learned policy ``u(X)``: X (N, n) -> (N, m)."""
+        self._fitted()
+        return np.atleast_2d(self.actor(np.atleast_2d(X))) @ self.actor_weights_
+
+
+def _undetermined(sol: _Solution) -> list[int]:
+    if sol.null_scaled.size == 0:
+        return []
+    return [int(j) for j in np.flatnonzero(np.linalg.norm(sol.null_scaled, axis=1) > UNDETERMINED_COMPONENT)]
