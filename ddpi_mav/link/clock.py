@@ -1,19 +1,20 @@
 """Vehicle-clock estimate from message timestamps and TIMESYNC (pure; time values passed in).
 
-Model: vehicle boot time ``V(t) = offset + rate * t`` with host time ``t``. The rate is not
-assumed to be 1: an accelerated simulator runs its clock F times faster than the wall.
+Model: vehicle boot time ``V(t) = y_a + rate * (t - x_a)`` with host time ``t``, anchored on the
+most recent sample ``(x_a, y_a)``. The rate is not assumed to be 1: an accelerated simulator
+runs its clock F times faster than the wall (and, when it falls behind, slips back).
 
-* A message stamped ``t_boot`` received at host time ``t_recv`` was sent before it was
-  received, so ``V(t_recv) >= t_boot``: message samples are *lower bounds* on the line.
+* A message stamped ``t_boot`` received at host time ``t_recv`` gives the sample
+  ``(t_recv, t_boot)``; the anchor is the newest-stamped one (``t_boot`` never decreasing).
 * A TIMESYNC exchange (request sent at ``t_send``, reply carrying the vehicle time ``tc1``,
-  received at ``t_recv``) puts ``V`` at ``tc1`` somewhere in ``[t_send, t_recv]``; its
-  midpoint is an unbiased sample, good to half the round trip.
+  received at ``t_recv``) gives ``(midpoint, tc1)``, good to half the round trip.
 
-The rate is the least-squares slope over a sliding window (both kinds of samples); the offset
-puts the line on the upper envelope of the message samples (the least-delayed ones) or on the
-lowest-round-trip TIMESYNC sample, whichever is later. Extrapolation beyond the newest sample
-is capped (``max_extrapolation_s`` of host time) so that a lock-stepped simulator whose clock
-stops is not run ahead for ever.
+The rate is the least-squares slope over a sliding window of both kinds of samples (refitted at
+most every ``refit_s``). Anchoring on the newest sample rather than on a long-window line keeps
+the estimate right when a simulator slips (its clock falls back against the wall); measured
+against the real ``sitl_stub`` at x10 that changed the median error from ~200 ms to ~0.3 ms of
+vehicle time. Extrapolation beyond the anchor is capped (``max_extrapolation_s`` of host time)
+so that a lock-stepped simulator whose clock stops is not run ahead for ever.
 """
 
 from __future__ import annotations
@@ -31,92 +32,104 @@ class VehicleClock:
     Parameters
     ----------
     window_s : float
-        Host seconds of samples used for the fit.
+        Host seconds of samples used for the rate fit.
     min_spacing_s : float
-        Message samples closer than this (host time) to the previous one kept are merged,
-        keeping the less delayed one, so high-rate telemetry costs little.
+        Message samples closer than this (host time) to the previous one kept are merged
+        (the newest is kept), so high-rate telemetry costs little.
     max_extrapolation_s : float
-        Host seconds past the newest sample over which the estimate keeps advancing.
+        Host seconds past the anchor over which the estimate keeps advancing.
     reset_jump_s : float
         A message timestamp this far behind the newest one means the vehicle rebooted.
+    refit_s : float
+        Host seconds between rate refits (the anchor follows every sample).
     """
 
-    def __init__(self, window_s: float = 10.0, min_spacing_s: float = 0.01, max_extrapolation_s: float = 1.0,
-                 reset_jump_s: float = 2.0) -> None:
+    def __init__(self, window_s: float = 3.0, min_spacing_s: float = 0.005, max_extrapolation_s: float = 1.0,
+                 reset_jump_s: float = 2.0, refit_s: float = 0.05) -> None:
         self.window_s = window_s
         self.min_spacing_s = min_spacing_s
         self.max_extrapolation_s = max_extrapolation_s
         self.reset_jump_s = reset_jump_s
+        self.refit_s = refit_s
+        self.resets = -1
         self.reset()
 
     def reset(self) -> None:
         """Forget every sample (vehicle reboot)."""
         self._t0_ns: int | None = None
-        self._msg: deque[tuple[float, float]] = deque()
-        self._sync: deque[tuple[float, float, float]] = deque()  # (x_mid, y, half_rtt)
-        self._fit: tuple[float, float] | None = None
-        self._rate_hint = 1.0
+        self._points: deque[tuple[float, float]] = deque()
+        self._rate = 1.0
+        self._fit_x = -float("inf")
+        self._dirty = False
         self._bucket_x = -float("inf")
+        self._anchor: tuple[float, float] | None = None
+        self._sync_anchor: tuple[float, float] | None = None
         self.latest_t_boot_s: float | None = None
         self.latest_host_ns: int | None = None
-        self.resets = getattr(self, "resets", -1) + 1
+        self.timesync_samples = 0
+        self.resets += 1
 
     # -- samples ---------------------------------------------------------------------------
     def add_message(self, t_recv_ns: int, t_boot_s: float) -> None:
         """A message stamped ``t_boot_s`` (vehicle) arrived at host time ``t_recv_ns``."""
-        if self.latest_t_boot_s is not None and t_boot_s < self.latest_t_boot_s - self.reset_jump_s:
+        latest = self.latest_t_boot_s
+        if latest is not None and t_boot_s < latest - self.reset_jump_s:
             self.reset()
+            latest = None
         x = self._x(t_recv_ns)
-        if self.latest_t_boot_s is None or t_boot_s >= self.latest_t_boot_s:
-            self.latest_t_boot_s = t_boot_s
-            self.latest_host_ns = t_recv_ns
-        msg = self._msg
-        if msg and x - self._bucket_x < self.min_spacing_s:
-            # same bucket: keep the less delayed sample (larger y - rate x)
-            px, py = msg[-1]
-            if t_boot_s - py <= self._rate_hint * (x - px):
-                return
-            msg[-1] = (x, t_boot_s)
+        if latest is not None and t_boot_s < latest:
+            return  # an older stamp (reordered, or a slower stream): neither anchor nor fit point
+        self.latest_t_boot_s = t_boot_s
+        self.latest_host_ns = t_recv_ns
+        self._anchor = (x, t_boot_s)
+        if self._points and x - self._bucket_x < self.min_spacing_s:
+            self._points[-1] = (x, t_boot_s)
         else:
-            msg.append((x, t_boot_s))
+            self._points.append((x, t_boot_s))
             self._bucket_x = x
-        self._trim(x)
-        self._fit = None
+        self._added(x)
 
     def add_timesync(self, t_send_ns: int, t_recv_ns: int, t_vehicle_s: float) -> None:
         """A TIMESYNC round trip: sent at ``t_send_ns``, answered with vehicle time ``t_vehicle_s``."""
         if t_recv_ns < t_send_ns:
             return
         x = self._x((t_send_ns + t_recv_ns) // 2)
-        self._sync.append((x, t_vehicle_s, (t_recv_ns - t_send_ns) * 0.5 * _NS))
-        self._trim(x)
-        self._fit = None
+        self._sync_anchor = (x, t_vehicle_s)
+        self._points.append((x, t_vehicle_s))
+        self.timesync_samples += 1
+        self._added(x)
+
+    def _added(self, x: float) -> None:
+        points = self._points
+        while len(points) > 2 and points[0][0] < x - self.window_s:
+            points.popleft()
+        self._dirty = True
 
     # -- estimate --------------------------------------------------------------------------
     @property
     def ready(self) -> bool:
         """True once at least one sample arrived."""
-        return bool(self._msg or self._sync)
+        return self._anchor is not None or self._sync_anchor is not None
 
     @property
     def rate(self) -> float:
-        """Vehicle seconds per host second (1.0 until two samples span enough time)."""
-        return self._line()[0]
+        """Vehicle seconds per host second (1.0 until the samples span enough time)."""
+        self._refit(force=True)
+        return self._rate
 
     def estimate(self, t_host_ns: int) -> float | None:
         """Vehicle boot time (s) at host time ``t_host_ns``; None before any sample."""
-        if not self.ready or self._t0_ns is None:
+        anchor = self._newest_anchor()
+        if anchor is None or self._t0_ns is None:
             return None
-        rate, offset = self._line()
+        self._refit()
         x = (t_host_ns - self._t0_ns) * _NS
-        newest = self._newest_x()
-        if x > newest + self.max_extrapolation_s:
-            x = newest + self.max_extrapolation_s
-        return offset + rate * x
+        x = min(x, anchor[0] + self.max_extrapolation_s)
+        return anchor[1] + self._rate * (x - anchor[0])
 
     def samples(self) -> int:
-        """Samples currently in the window."""
-        return len(self._msg) + len(self._sync)
+        """Samples currently in the fit window."""
+        return len(self._points)
 
     # -- internals -------------------------------------------------------------------------
     def _x(self, t_ns: int) -> float:
@@ -124,38 +137,25 @@ class VehicleClock:
             self._t0_ns = t_ns
         return (t_ns - self._t0_ns) * _NS
 
-    def _newest_x(self) -> float:
-        xs = [d[-1][0] for d in (self._msg, self._sync) if d]
-        return max(xs)
+    def _newest_anchor(self) -> tuple[float, float] | None:
+        a, b = self._anchor, self._sync_anchor
+        if a is None or b is None:
+            return a or b
+        return a if a[0] >= b[0] else b
 
-    def _trim(self, x_now: float) -> None:
-        for d in (self._msg, self._sync):
-            while len(d) > 2 and d[0][0] < x_now - self.window_s:
-                d.popleft()
-
-    def _line(self) -> tuple[float, float]:
-        if self._fit is None:
-            self._fit = self._compute()
-        return self._fit
-
-    def _compute(self) -> tuple[float, float]:
-        pts = [(x, y) for x, y in self._msg] + [(x, y) for x, y, _ in self._sync]
-        x = np.fromiter((p[0] for p in pts), float, len(pts))
-        y = np.fromiter((p[1] for p in pts), float, len(pts))
-        rate = 1.0
-        span = float(x.max() - x.min()) if len(pts) > 1 else 0.0
-        if span > 0.05:
-            xm, ym = x.mean(), y.mean()
-            rate = float(((x - xm) * (y - ym)).sum() / ((x - xm) ** 2).sum())
-            if not 0.0 < rate < 1e4:
-                rate = 1.0
-        offsets = []
-        if self._msg:
-            mx = np.fromiter((p[0] for p in self._msg), float, len(self._msg))
-            my = np.fromiter((p[1] for p in self._msg), float, len(self._msg))
-            offsets.append(float((my - rate * mx).max()))
-        if self._sync:
-            best = min(self._sync, key=lambda s: s[2])
-            offsets.append(best[1] - rate * best[0])
-        self._rate_hint = rate
-        return rate, max(offsets)
+    def _refit(self, force: bool = False) -> None:
+        if not self._dirty:
+            return
+        points = self._points
+        newest = points[-1][0] if points else 0.0
+        if not force and len(points) > 20 and newest - self._fit_x < self.refit_s:
+            return
+        self._dirty, self._fit_x = False, newest
+        if len(points) < 3 or newest - points[0][0] < 0.05:
+            return
+        xy = np.array(points)
+        x, y = xy[:, 0] - xy[:, 0].mean(), xy[:, 1] - xy[:, 1].mean()
+        denom = float((x * x).sum())
+        rate = float((x * y).sum()) / denom if denom > 0 else 1.0
+        if 0.0 < rate < 1e4:
+            self._rate = rate

@@ -9,7 +9,7 @@ T0 = 1_700_000_000_000_000_000  # host epoch ns
 
 
 def _simulate(rate, offset_s, seconds=6.0, period_s=0.005, seed=0, quantize_ms=True):
-    """Feed message samples with random positive latency; return (clock, list of (host_ns, true_vehicle_s))."""
+    """Feed message samples with random positive latency; return (clock, online errors in vehicle s)."""
     rng = np.random.default_rng(seed)
     clock = VehicleClock()
     checks = []
@@ -22,24 +22,24 @@ def _simulate(rate, offset_s, seconds=6.0, period_s=0.005, seed=0, quantize_ms=T
             boot = np.floor(boot * 1000) / 1000
         latency = 0.0002 + rng.exponential(0.0005)
         clock.add_message(T0 + int((t_send + latency) * 1e9), float(boot))
-        query = t_send + latency + rng.uniform(0, 0.02)
-        checks.append((T0 + int(query * 1e9), offset_s + rate * query))
-    return clock, checks
+        query = t_send + latency + rng.uniform(0, period_s)
+        checks.append(clock.estimate(T0 + int(query * 1e9)) - (offset_s + rate * query))
+    return clock, np.array(checks)
 
 
 @pytest.mark.parametrize("rate", [1.0, 5.0, 10.0])
 def test_follows_offset_and_rate(rate):
-    clock, checks = _simulate(rate, offset_s=123.4)
+    clock, errors = _simulate(rate, offset_s=123.4)
     assert clock.rate == pytest.approx(rate, rel=2e-3)
-    errors = np.array([clock.estimate(h) - v for h, v in checks[-200:]])
-    # bounded by the minimum latency (0.2 ms wall), ms quantisation and slope error, in vehicle time
-    assert np.abs(errors).max() < 0.002 * rate + 0.0015
+    errors = np.abs(errors[-400:])
+    # the anchor's latency (0.2 ms + exponential 0.5 ms, wall) and the 1 ms quantisation, in vehicle time
+    assert np.median(errors) < 0.001 * rate + 0.001
+    assert np.percentile(errors, 95) < 0.002 * rate + 0.0015
 
 
 def test_early_estimate_is_close_after_few_samples():
-    clock, checks = _simulate(8.0, offset_s=5.0, seconds=0.1)
-    h, v = checks[-1]
-    assert abs(clock.estimate(h) - v) < 0.05
+    _clock, errors = _simulate(8.0, offset_s=5.0, seconds=0.1)
+    assert abs(errors[-1]) < 0.01
 
 
 def test_extrapolation_is_capped_when_the_vehicle_clock_stops():
@@ -48,6 +48,17 @@ def test_extrapolation_is_capped_when_the_vehicle_clock_stops():
         clock.add_message(T0 + i * 10_000_000, 10.0 + i * 0.01)
     far = clock.estimate(T0 + 100 * 10_000_000 + 60_000_000_000)
     assert far == pytest.approx(10.99 + 0.5, abs=0.01)
+
+
+def test_a_slipping_clock_is_followed_from_the_newest_sample():
+    """A simulator that falls behind (its clock jumps back against the wall) is not over-estimated."""
+    clock = VehicleClock()
+    t, y = 0.0, 0.0
+    for i in range(2000):
+        t += 0.001
+        y += 0.010 if i % 400 else -0.200  # x10, with a 200 ms slip every 0.4 s
+        clock.add_message(T0 + int(t * 1e9), y)
+    assert clock.estimate(T0 + int((t + 0.002) * 1e9)) == pytest.approx(y + 0.02, abs=0.003)
 
 
 def test_reboot_resets():
