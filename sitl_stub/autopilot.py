@@ -257,8 +257,11 @@ class Autopilot:
         return ACCEPTED
 
     def takeoff(self, alt_amsl_m: float, home_alt_m: float, t: float) -> int:
-        """NAV_TAKEOFF: climb to ``alt_amsl_m`` (NaN: MIS_TAKEOFF_ALT above the ground) at MPC_TKO_SPEED, then HOLD."""
-        rel = alt_amsl_m - home_alt_m if math.isfinite(alt_amsl_m) else self.params["MIS_TAKEOFF_ALT"]
+        """NAV_TAKEOFF: climb to ``alt_amsl_m`` at MPC_TKO_SPEED, then HOLD. As PX4, an altitude that is NaN or
+        lower than MIS_TAKEOFF_ALT above home is raised to MIS_TAKEOFF_ALT."""
+        rel = self.params["MIS_TAKEOFF_ALT"]
+        if math.isfinite(alt_amsl_m):
+            rel = max(rel, alt_amsl_m - home_alt_m)
         self._takeoff_d = min(self._x[2], 0.0) - rel if self._landed else -rel
         self._enter(Mode.TAKEOFF)
         return ACCEPTED

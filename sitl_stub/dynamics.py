@@ -68,7 +68,7 @@ def derivative(x: State, thrust_n: float, tau_nm: tuple[float, float, float], p:
 
 
 def rk4_step(x: State, thrust_n: float, tau_nm: tuple[float, float, float], p: VehicleParams, dt: float) -> State:
-    """One RK4 step of ``dt`` seconds with inputs held; quaternion renormalised."""
+    """One RK4 step of ``dt`` seconds with inputs held; quaternion renormalised (reference version)."""
     k1 = derivative(x, thrust_n, tau_nm, p)
     h = 0.5 * dt
     k2 = derivative(tuple([a + h * b for a, b in zip(x, k1)]), thrust_n, tau_nm, p)
@@ -76,12 +76,68 @@ def rk4_step(x: State, thrust_n: float, tau_nm: tuple[float, float, float], p: V
     k4 = derivative(tuple([a + dt * b for a, b in zip(x, k3)]), thrust_n, tau_nm, p)
     s = dt / 6.0
     y = [a + s * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    return _renormalised(y)
+
+
+def _renormalised(y: list[float]) -> State:
     n = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
     y[6] *= n
     y[7] *= n
     y[8] *= n
     y[9] *= n
     return tuple(y)
+
+
+class FastRK4:
+    """The same RK4 step as ``rk4_step``, unrolled on scalars with the constants precomputed (hot path).
+
+    The translational part needs only v and the body z axis; the rotational part is independent of
+    position and velocity, so each stage evaluates 3 + 4 + 3 scalar derivatives.
+    """
+
+    def __init__(self, p: VehicleParams, dt: float) -> None:
+        m = p.total_mass_kg
+        self.dt = dt
+        self.g = p.gravity_m_s2
+        self.inv_m = 1.0 / m
+        self.kv_m = p.drag_linear_n_s_m / m
+        self.wind = p.wind_ned_m_s
+        jx, jy, jz = p.inertia_kgm2
+        self.cx, self.cy, self.cz = jz - jy, jx - jz, jy - jx
+        self.ix, self.iy, self.iz = 1.0 / jx, 1.0 / jy, 1.0 / jz
+        self.kw = p.drag_angular_nm_s_rad
+
+    def _f(self, vn, ve, vd, qw, qx, qy, qz, wx, wy, wz, a, tx, ty, tz):  # noqa: ANN001, ANN202
+        kv, (wn, we, wdn), kw = self.kv_m, self.wind, self.kw
+        return (
+            -a * 2 * (qx * qz + qw * qy) - kv * (vn - wn),
+            -a * 2 * (qy * qz - qw * qx) - kv * (ve - we),
+            self.g - a * (1 - 2 * (qx * qx + qy * qy)) - kv * (vd - wdn),
+            -0.5 * (qx * wx + qy * wy + qz * wz),
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy - qx * wz + qz * wx),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+            (tx - self.cx * wy * wz - kw * wx) * self.ix,
+            (ty - self.cy * wz * wx - kw * wy) * self.iy,
+            (tz - self.cz * wx * wy - kw * wz) * self.iz,
+        )
+
+    def step(self, x: State, thrust_n: float, tau_nm: tuple[float, float, float]) -> State:
+        pn, pe, pd, vn, ve, vd, qw, qx, qy, qz, wx, wy, wz = x
+        a = thrust_n * self.inv_m
+        tx, ty, tz = tau_nm
+        dt, h, f = self.dt, 0.5 * self.dt, self._f
+        s = (vn, ve, vd, qw, qx, qy, qz, wx, wy, wz)
+        k1 = f(*s, a, tx, ty, tz)
+        k2 = f(*[si + h * ki for si, ki in zip(s, k1)], a, tx, ty, tz)
+        k3 = f(*[si + h * ki for si, ki in zip(s, k2)], a, tx, ty, tz)
+        k4 = f(*[si + dt * ki for si, ki in zip(s, k3)], a, tx, ty, tz)
+        c = dt / 6.0
+        v = [si + c * (a1 + 2 * a2 + 2 * a3 + a4) for si, a1, a2, a3, a4 in zip(s, k1, k2, k3, k4)]
+        # position: exact integral of the RK4 velocity stages (pdot = v)
+        pv = [p0 + c * (v0 + 2 * (v0 + h * b1) + 2 * (v0 + h * b2) + (v0 + dt * b3))
+              for p0, v0, b1, b2, b3 in zip((pn, pe, pd), s[:3], k1[:3], k2[:3], k3[:3])]
+        return _renormalised(pv + v)
 
 
 def _rest_on_ground(x: State) -> State:
@@ -108,6 +164,7 @@ class Quadrotor:
         self.x: State = tuple(x0)
         self.landed = x0[2] >= 0.0
         self._lag = 1.0 if params.motor_tau_s <= 0 else 1.0 - math.exp(-dt_s / params.motor_tau_s)
+        self._rk4 = FastRK4(params, dt_s)
         self.thrust_n = 0.0  # effective (after lag) actuator outputs
         self.torque_nm = (0.0, 0.0, 0.0)
 
@@ -124,7 +181,7 @@ class Quadrotor:
         if self.landed and not self._lifts_off():
             self.x = _rest_on_ground(self.x)
             return
-        y = rk4_step(self.x, self.thrust_n, self.torque_nm, p, self.dt_s)
+        y = self._rk4.step(self.x, self.thrust_n, self.torque_nm)
         self.landed = False
         if y[2] >= 0.0:  # touched or crossed the ground plane
             self.x = _rest_on_ground(y)

@@ -45,6 +45,11 @@ class Truth:
     torque: tuple[float, float, float]
 
 
+def next_multiple(t_s: float, interval_s: float) -> float:
+    """First multiple of ``interval_s`` strictly after ``t_s``: streams keep their phase on the boot clock."""
+    return (math.floor(t_s / interval_s + 1e-6) + 1) * interval_s
+
+
 @dataclass
 class _Stream:
     interval_s: float | None  # None = off
@@ -83,7 +88,8 @@ class Engine:
         self.unix_time_s = 0.0  # set by the server before each call (SYSTEM_TIME only)
         self.streams: dict[int, _Stream] = {}
         for msg_id in list(STREAMS) + list(SETPOINT_STREAMS):
-            self.streams[msg_id] = _Stream(self.default_interval_s(msg_id))
+            iv = self.default_interval_s(msg_id)
+            self.streams[msg_id] = _Stream(iv, iv if iv else math.inf)
         self._next_any_s = 0.0
         self._act = Actuation()
         self._obs: Observation | None = None
@@ -186,9 +192,7 @@ class Engine:
                 continue
             if t + EPS_S >= st.next_due_s:
                 self.send(self.build(msg_id))
-                st.next_due_s += st.interval_s
-                if st.next_due_s <= t + EPS_S:
-                    st.next_due_s = t + st.interval_s
+                st.next_due_s = next_multiple(t, st.interval_s)
             nxt = min(nxt, st.next_due_s)
         self._next_any_s = nxt
 
@@ -207,11 +211,11 @@ class Engine:
             elif self.autopilot.armed and t + EPS_S >= st.next_due_s and not (
                     kind is AttitudeTarget and isinstance(target, ActuatorTarget)):
                 self.send(self.build(msg_id))
-                st.next_due_s = max(st.next_due_s + st.interval_s, t + EPS_S)
+                st.next_due_s = next_multiple(t, st.interval_s)
         st = self.streams[ID_POSITION_TARGET_LOCAL_NED]
         if st.interval_s is not None and act.p_sp is not None and t + EPS_S >= st.next_due_s:
             self.send(self.build(ID_POSITION_TARGET_LOCAL_NED))
-            st.next_due_s = max(st.next_due_s + st.interval_s, t + EPS_S)
+            st.next_due_s = next_multiple(t, st.interval_s)
 
     def _echo(self, applied: Applied) -> None:
         tg = applied.target
@@ -245,9 +249,9 @@ class Engine:
             st.interval_s = self.default_interval_s(msg_id)
         else:
             st.interval_s = max(interval_us * 1e-6, self.dt_s)
-        st.next_due_s = self.t_s
+        st.next_due_s = next_multiple(self.t_s, st.interval_s) if st.interval_s else math.inf
         st.last_sent_s = -math.inf
-        self._next_any_s = self.t_s
+        self._next_any_s = min(self._next_any_s, st.next_due_s)
         return True
 
     def truth(self) -> Truth:

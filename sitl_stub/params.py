@@ -149,9 +149,10 @@ def _finite(text: str) -> float:
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
     """Add one flag per plant parameter (default None = keep the TOML/default value)."""
     group = parser.add_argument_group("vehicle (plant) parameters")
+    metavars = {"inertia_kgm2": ("IXX", "IYY", "IZZ"), "max_torque_nm": ("R", "P", "Y"), "wind_ned_m_s": ("N", "E", "D")}
     for flag, field, nargs, text in _FLAGS:
         default = getattr(VehicleParams(), field)
-        group.add_argument(flag, dest=field, nargs=nargs, type=_finite, default=None,
+        group.add_argument(flag, dest=field, nargs=nargs, type=_finite, default=None, metavar=metavars.get(field, "X"),
                            help=f"{text}; default {default}")
     group.add_argument("--noise", dest="noise", type=_finite, default=None,
                        help="noise level scaling the profile " + ", ".join(f"{k}={v}" for k, v in NOISE_PROFILE.items())
