@@ -31,7 +31,7 @@ def interleave(values: FloatArray, rates: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True)
 class VehicleState:
-    """The state a step is computed from; ``t_boot_s`` is the newer of the two samples' times."""
+    """The state a step is computed from; ``t_boot_s`` is the older of the two samples' times."""
 
     t_boot_s: float
     p_ned_m: FloatArray
@@ -43,7 +43,7 @@ class VehicleState:
     def from_samples(cls, attitude, position) -> "VehicleState":
         """From an ``AttitudeSample`` and a ``PositionSample`` (ddpi_mav.samples)."""
         return cls(
-            t_boot_s=max(attitude.t_boot_s, position.t_boot_s),
+            t_boot_s=min(attitude.t_boot_s, position.t_boot_s),
             p_ned_m=np.asarray(position.p_ned_m, float),
             v_ned_m_s=np.asarray(position.v_ned_m_s, float),
             euler_rad=np.array([attitude.roll_rad, attitude.pitch_rad, attitude.yaw_rad]),

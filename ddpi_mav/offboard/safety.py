@@ -95,26 +95,31 @@ class Watchdog:
     link_loss_s: float = 1.5
     stale_wall_s: float = 0.5
     stale_vehicle_s: float = 0.5
+    max_latency_s: float = 0.5
 
     def check(
-        self, heartbeat_age_s: float, telemetry_age_wall_s: float, state_age_vehicle_s: float
+        self, heartbeat_age_s: float, telemetry_age_wall_s: float, state_age_vehicle_s: float,
+        latency_s: float = 0.0,
     ) -> StopReason | None:
         """LINK_LOST, STALE_STATE or None.
 
         Telemetry that stops together with the heartbeats is a lost link, not stale state: it is
         STALE_STATE only if a heartbeat arrived after the last telemetry (the autopilot is alive
-        but not streaming), or the state lags the vehicle clock by more than ``stale_vehicle_s``.
+        but not streaming), if the state lags the vehicle clock by more than ``stale_vehicle_s``,
+        or if set-points take effect more than ``max_latency_s`` (vehicle time) after the state
+        they were computed from (the companion fell behind the vehicle).
         """
         if heartbeat_age_s > self.link_loss_s:
             return StopReason.LINK_LOST
         if telemetry_age_wall_s > self.stale_wall_s and heartbeat_age_s < telemetry_age_wall_s:
             return StopReason.STALE_STATE
-        if state_age_vehicle_s > self.stale_vehicle_s:
+        if state_age_vehicle_s > self.stale_vehicle_s or latency_s > self.max_latency_s:
             return StopReason.STALE_STATE
         return None
 
     def describe(self) -> dict:
-        return {"link_loss_s": self.link_loss_s, "stale_wall_s": self.stale_wall_s, "stale_vehicle_s": self.stale_vehicle_s}
+        return {"link_loss_s": self.link_loss_s, "stale_wall_s": self.stale_wall_s,
+                "stale_vehicle_s": self.stale_vehicle_s, "max_latency_s": self.max_latency_s}
 
 
 def check_mode(offboard_engaged: bool, mode: str | None, armed: bool | None) -> StopReason | None:

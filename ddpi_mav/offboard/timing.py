@@ -90,8 +90,56 @@ class LoopStats:
 def format_summary(summary: dict) -> str:
     """One line for humans, e.g. ``100.0 Hz (vehicle), period p50 10.0 / p99 12.0 ms, 0 overruns``."""
     pv, ph = summary["period_vehicle"], summary["period_host"]
-    return (
+    text = (
         f"{summary['setpoints']} set-points, {summary['rate_vehicle_hz']:.2f} Hz on the vehicle clock "
         f"(nominal {summary['nominal_rate_hz']:.1f}), vehicle period p50 {pv['p50_ms']:.2f} / p99 {pv['p99_ms']:.2f} ms, "
         f"host period p50 {ph['p50_ms']:.2f} / p99 {ph['p99_ms']:.2f} ms, {summary['overruns']} overruns"
     )
+    lat = summary.get("latency")
+    if lat and lat["echoes_matched"]:
+        text += f"; state->applied latency p50 {lat['p50_ms']:.1f} / p99 {lat['p99_ms']:.1f} ms"
+    return text
+
+
+class EchoLatency:
+    """Set-point latency on the vehicle clock, from the autopilot's echoes of applied set-points.
+
+    :meth:`sent` remembers each set-point's values with the vehicle time of the state it was
+    computed from; :meth:`echoed` matches an echo (ATTITUDE_TARGET ``q`` + ``thrust``, or
+    ACTUATOR_CONTROL_TARGET ``controls[0..3]``) by its values rounded to 1e-5 and returns
+    ``t_applied - t_state``: the whole loop delay (telemetry queues, computing, sending, applying).
+    """
+
+    def __init__(self, keep: int = 512) -> None:
+        self.keep = keep
+        self._sent: dict[tuple, float] = {}
+        self.latencies_s: list[float] = []
+
+    @staticmethod
+    def key(values) -> tuple:
+        return tuple(round(float(v), 5) for v in values)
+
+    def sent(self, values, t_state_s: float) -> None:
+        self._sent[self.key(values)] = t_state_s
+        if len(self._sent) > self.keep:
+            del self._sent[next(iter(self._sent))]
+
+    def echoed(self, values, t_applied_s: float) -> float | None:
+        t_state = self._sent.pop(self.key(values), None)
+        if t_state is None:
+            return None
+        latency = t_applied_s - t_state
+        self.latencies_s.append(latency)
+        return latency
+
+    @property
+    def latest_s(self) -> float:
+        return self.latencies_s[-1] if self.latencies_s else 0.0
+
+    def summary(self) -> dict:
+        lat = np.asarray(self.latencies_s)
+        if lat.size == 0:
+            return {"echoes_matched": 0, "p50_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan}
+        p50, p99 = np.percentile(lat, [50, 99]) * 1e3
+        return {"echoes_matched": int(lat.size), "p50_ms": float(p50), "p99_ms": float(p99),
+                "max_ms": float(lat.max() * 1e3)}

@@ -188,3 +188,44 @@ def make_exploration(
     n_att = count if att_count is None else att_count
     att = SumOfSines(att_amp, n_att, band_rad_s, seed + 1) if att_amp > 0 and n_att > 0 else None
     return Exploration(pos, att)
+
+
+class LearnedPolicy:
+    """Learned laws (``ddpi_mav.learn.laws.ControlLaws``) behind the :class:`Policy` interface.
+
+    Each law acts on its augmented state ``X = [x - x_d, x_d]`` (angle errors wrapped to
+    [-pi, pi)). A loop without a law (``None`` in the file) falls back to ``fallback``'s PD; the
+    hover thrust is the position law's estimate when there is one.
+    """
+
+    def __init__(self, laws, fallback: BehaviourPolicy | None = None) -> None:
+        self.laws = laws
+        self.fallback = fallback or BehaviourPolicy()
+        position = laws.position
+        self.hover_thrust = float(position.hover_thrust) if position is not None and position.hover_thrust else \
+            self.fallback.hover_thrust
+
+    def position_input(self, x_p, x_pd, a_d_ned_m_s2):
+        law = self.laws.position
+        if law is None:
+            return self.fallback.position_input(x_p, x_pd, a_d_ned_m_s2)
+        x_p, x_pd = np.asarray(x_p, float), np.asarray(x_pd, float)
+        return np.asarray(law.act(np.concatenate([x_p - x_pd, x_pd])), float)
+
+    def attitude_input(self, x_a, x_ad):
+        law = self.laws.attitude
+        if law is None:
+            return self.fallback.attitude_input(x_a, x_ad)
+        x_a, x_ad = np.asarray(x_a, float), np.asarray(x_ad, float)
+        error = x_a - x_ad
+        error[0::2] = wrap_pi(error[0::2])
+        return np.asarray(law.act(np.concatenate([error, x_ad])), float)
+
+    def describe(self) -> dict:
+        def law_info(law):
+            if law is None:
+                return None
+            return {"iterations": law.iterations, "converged": law.converged, "hover_thrust": law.hover_thrust,
+                    "logs": [dict(entry) for entry in law.logs]}
+        return {"kind": "learned", "hover_thrust": self.hover_thrust, "position": law_info(self.laws.position),
+                "attitude": law_info(self.laws.attitude), "fallback": self.fallback.describe()}

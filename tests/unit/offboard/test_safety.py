@@ -52,6 +52,8 @@ def test_watchdog_tells_link_loss_from_stale_telemetry():
     # a heartbeat arrived after telemetry stopped: the autopilot is alive but not streaming
     assert w.check(0.2, 0.8, 0.0) is safety.StopReason.STALE_STATE
     assert w.check(0.2, 0.01, 0.7) is safety.StopReason.STALE_STATE
+    assert w.check(0.2, 0.01, 0.0, latency_s=0.6) is safety.StopReason.STALE_STATE  # fell behind the vehicle
+    assert w.check(0.2, 0.01, 0.0, latency_s=0.01) is None
 
 
 def test_check_mode_only_after_offboard_was_seen():

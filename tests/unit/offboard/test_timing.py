@@ -47,3 +47,21 @@ def test_loop_stats_rates_and_percentiles():
 def test_empty_stats_are_nan_not_errors():
     s = LoopStats(period_s=0.004).summary()
     assert s["setpoints"] == 0 and math.isnan(s["rate_vehicle_hz"]) and math.isnan(s["jitter_p99_ms"])
+
+
+def test_echo_latency_matches_by_values_and_tolerates_float32_and_renormalisation():
+    from ddpi_mav.offboard.timing import EchoLatency
+
+    echo = EchoLatency(keep=3)
+    q = np.array([0.99, 0.1, -0.05, 0.02]); q /= np.linalg.norm(q)
+    echo.sent([*q, 0.51], t_state_s=10.000)
+    echo.sent([*(q * 0 + [1, 0, 0, 0]), 0.50], t_state_s=10.010)
+    as_float32 = np.float32([*q / np.linalg.norm(q), 0.51])
+    assert echo.echoed(as_float32, t_applied_s=10.002) == pytest.approx(0.002)
+    assert echo.echoed([0.3, 0.3, 0.3, 0.3, 0.3], 10.02) is None  # never sent
+    for k in range(5):  # only the last `keep` are remembered
+        echo.sent([k, 0, 0, 0.5], 11.0 + k)
+    assert echo.echoed([0, 0, 0, 0.5], 12.0) is None
+    assert echo.echoed([4, 0, 0, 0.5], 15.1) == pytest.approx(0.1)
+    s = echo.summary()
+    assert s["echoes_matched"] == 2 and s["max_ms"] == pytest.approx(100.0)

@@ -1,0 +1,214 @@
+"""Command-line flags shared by ``collect`` and ``fly``, and the code that runs a flight from them.
+
+Flag values are checked in argparse ``type=`` functions, so bad values are usage errors (exit 2)
+before anything connects or arms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import signal
+import sys
+from typing import Any
+
+from ddpi_mav.errors import FlightError
+from ddpi_mav.link.url import DEFAULT_URL
+from ddpi_mav.offboard.control import INNER_MODES
+from ddpi_mav.offboard.flight import COMMANDERS, fly
+from ddpi_mav.offboard.safety import Geofence, Limits, StopReason, Watchdog
+from ddpi_mav.offboard.plan import FlightResult, Progress, StreamConfig
+from ddpi_mav.offboard.timing import format_summary
+from ddpi_mav.quad.behaviour import AttitudePD, BehaviourPolicy, Exploration, Policy, PositionPD
+from ddpi_mav.quad.reference import REFERENCES, Reference, ReferenceSpec, make_reference
+
+STATE_MESSAGES = ("ATTITUDE", "LOCAL_POSITION_NED")
+ECHO_MESSAGES = ("ATTITUDE_TARGET", "ACTUATOR_CONTROL_TARGET")
+
+
+def positive(text: str) -> float:
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def non_negative(text: str) -> float:
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def rate_hz(text: str) -> float:
+    value = _number(text)
+    if not 2.0 < value <= 500.0:
+        raise argparse.ArgumentTypeError(f"set-point rate must be in (2, 500] Hz, got {text}")
+    return value
+
+
+def tilt_deg(text: str) -> float:
+    value = _number(text)
+    if not 0.0 < value <= 90.0:
+        raise argparse.ArgumentTypeError(f"tilt limit must be in (0, 90] deg, got {text}")
+    return value
+
+
+def unit_interval(text: str) -> float:
+    value = _number(text)
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text}")
+    return value
+
+
+def floats(n: int):
+    def parse(text: str) -> tuple[float, ...]:
+        parts = [p for p in text.replace(" ", "").split(",") if p]
+        if len(parts) != n:
+            raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}")
+        return tuple(_number(p) for p in parts)
+    parse.__name__ = f"{n} numbers"
+    return parse
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def one_line_usage_errors(parser: argparse.ArgumentParser) -> None:
+    """Make usage errors a single line on stderr (exit 2) instead of the usage block plus the error."""
+    def error(message: str) -> None:
+        parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
+    parser.error = error  # type: ignore[method-assign]
+
+
+def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: float) -> None:
+    """Connection, trajectory, streaming and safety flags (usage errors become one line)."""
+    one_line_usage_errors(parser)
+    g = parser.add_argument_group("vehicle and log")
+    g.add_argument("--connect", default=DEFAULT_URL, metavar="URL", help=f"MAVLink URL (default {DEFAULT_URL})")
+    g.add_argument("-o", "--output", required=True, metavar="FILE.mcap", help="flight log to write")
+    g.add_argument("--commander", choices=COMMANDERS, default="mavlink", help="command channel (default mavlink)")
+    g.add_argument("--heartbeat-timeout-s", type=positive, default=10.0, help="wait for the autopilot (s)")
+    t = parser.add_argument_group("trajectory (NED; the origin is relative to where the vehicle starts)")
+    t.add_argument("--trajectory", choices=list(REFERENCES), default="spiral")
+    t.add_argument("--duration-s", type=positive, default=default_duration_s, help="tracking time (vehicle s)")
+    t.add_argument("--radius-m", type=positive, default=2.0)
+    t.add_argument("--rate-rad-s", type=float, default=0.5, help="angular rate of spiral/circle/figure-eight")
+    t.add_argument("--climb-m-s", type=float, default=None, help="climb rate (default: spiral 0.8, others 0)")
+    t.add_argument("--speed-m-s", type=float, default=0.5, help="line speed")
+    t.add_argument("--heading-deg", type=float, default=0.0, help="line heading from north")
+    t.add_argument("--yaw-deg", type=float, default=0.0, help="yaw set-point")
+    t.add_argument("--takeoff-alt-m", type=non_negative, default=2.5, help="origin height above the start")
+    t.add_argument("--start-ned-m", type=floats(3), default=None, metavar="N,E,D",
+                   help="absolute NED origin of the trajectory (instead of relative to the start)")
+    t.add_argument("--no-takeoff", action="store_true", help="no climb into the trajectory's start")
+    t.add_argument("--climb-speed-m-s", type=positive, default=1.0, help="speed of the climb to the start")
+    s = parser.add_argument_group("streaming and safety")
+    s.add_argument("--inner", choices=INNER_MODES, default="autopilot",
+                   help="autopilot: SET_ATTITUDE_TARGET; torque: SET_ACTUATOR_CONTROL_TARGET (default autopilot)")
+    s.add_argument("--rate-hz", type=rate_hz, default=100.0, help="set-point rate on the vehicle clock")
+    s.add_argument("--state-rate-hz", type=positive, default=250.0, help="ATTITUDE/LOCAL_POSITION_NED rate asked")
+    s.add_argument("--echo-rate-hz", type=positive, default=1000.0,
+                   help="ATTITUDE_TARGET/ACTUATOR_CONTROL_TARGET rate asked (above the set-point rate: one per set-point)")
+    s.add_argument("--tilt-max-deg", type=tilt_deg, default=35.0)
+    s.add_argument("--thrust-max", type=unit_interval, default=None, help="thrust cap (default 1)")
+    s.add_argument("--torque-max", type=floats(3), default=(0.6, 0.6, 0.6), metavar="R,P,Y")
+    s.add_argument("--stop-mode", choices=("HOLD", "LAND"), default="HOLD", help="mode requested on every stop")
+    s.add_argument("--geofence-ned-m", type=floats(6), default=None, metavar="NMIN,NMAX,EMIN,EMAX,DMIN,DMAX",
+                   help="absolute box (default: the planned path + --geofence-margin-m)")
+    s.add_argument("--geofence-margin-m", type=positive, default=5.0)
+    s.add_argument("--link-loss-s", type=positive, default=1.5, help="no heartbeat for this long: LINK_LOST")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def add_pd_arguments(parser: argparse.ArgumentParser) -> None:
+    """Gains of the behaviour (PD) policy."""
+    g = parser.add_argument_group("PD behaviour policy")
+    g.add_argument("--hover-thrust", type=unit_interval, default=None,
+                   help="normalised hover thrust (default: the vehicle's MPC_THR_HOVER, else 0.5)")
+    g.add_argument("--pos-gains", type=floats(2), default=(4.0, 4.0), metavar="KP,KD", help="1/s^2, 1/s")
+    g.add_argument("--att-kp", type=floats(3), default=AttitudePD().kp, metavar="R,P,Y", help="torque per rad")
+    g.add_argument("--att-kd", type=floats(3), default=AttitudePD().kd, metavar="R,P,Y", help="torque per rad/s")
+
+
+def reference_from_args(args: argparse.Namespace) -> Reference:
+    origin = args.start_ned_m if args.start_ned_m is not None else (0.0, 0.0, -args.takeoff_alt_m)
+    spec = ReferenceSpec(name=args.trajectory, radius_m=args.radius_m, rate_rad_s=args.rate_rad_s,
+                         climb_m_s=args.climb_m_s, speed_m_s=args.speed_m_s, heading_rad=math.radians(args.heading_deg),
+                         yaw_rad=math.radians(args.yaw_deg), origin_ned_m=tuple(origin))
+    return make_reference(spec)
+
+
+def config_from_args(args: argparse.Namespace) -> StreamConfig:
+    limits = Limits(tilt_max_rad=math.radians(args.tilt_max_deg), thrust_max=args.thrust_max or 1.0,
+                    torque_max=tuple(args.torque_max))
+    fence = None
+    if args.geofence_ned_m is not None:
+        b = args.geofence_ned_m
+        fence = Geofence((b[0], b[2], b[4]), (b[1], b[3], b[5]))
+    rates = {name: args.state_rate_hz for name in STATE_MESSAGES}
+    rates.update({name: args.echo_rate_hz for name in ECHO_MESSAGES})
+    return StreamConfig(rate_hz=args.rate_hz, inner=args.inner, limits=limits,
+                        watchdog=Watchdog(link_loss_s=args.link_loss_s), takeoff=not args.no_takeoff,
+                        climb_speed_m_s=args.climb_speed_m_s, origin_relative=args.start_ned_m is None,
+                        stop_mode=args.stop_mode, telemetry_rates_hz=rates, geofence=fence,
+                        geofence_margin_m=args.geofence_margin_m)
+
+
+def pd_policy_from_args(args: argparse.Namespace, hover_thrust: float) -> BehaviourPolicy:
+    kp, kd = args.pos_gains
+    return BehaviourPolicy(PositionPD(kp, kd), AttitudePD(tuple(args.att_kp), tuple(args.att_kd)), hover_thrust)
+
+
+def print_progress(p: Progress) -> None:
+    err = "" if math.isnan(p.error_m) else f"  error {p.error_m:6.3f} m (rms {p.rms_error_m:.3f})"
+    print(f"[{p.phase:>9}] t {p.elapsed_s:6.1f} s{err}  {p.rate_hz:6.1f} Hz", file=sys.stderr, flush=True)
+
+
+def print_result(result: FlightResult, out: Any = sys.stdout) -> None:
+    print(f"stop: {result.stop_reason.name} ({result.detail})", file=out)
+    if result.tracking_t_s.size:
+        print(f"tracked {result.tracking_s:.1f} s: RMS position error {result.rms_error_m():.3f} m, "
+              f"last 10 s {result.rms_error_m(last_s=10.0):.3f} m", file=out)
+    print("timing: " + format_summary(result.timing), file=out)
+    if result.log_path:
+        print(f"log: {result.log_path}", file=out)
+
+
+def run_flight(args: argparse.Namespace, policy_for: Any, exploration: Exploration, metadata: dict) -> int:
+    """Connect, build the policy (``policy_for(hover_thrust_param) -> Policy``), fly, print; exit code."""
+    result = asyncio.run(_run(args, policy_for, exploration, metadata))
+    print_result(result)
+    if result.stop_reason is not StopReason.DURATION_ELAPSED:
+        raise FlightError(f"flight stopped early: {result.stop_reason.name}: {result.detail}")
+    return 0
+
+
+async def _run(args: argparse.Namespace, policy_for: Any, exploration: Exploration, metadata: dict) -> FlightResult:
+    from ddpi_mav.link.vehicle import Vehicle
+    from ddpi_mav.offboard.flight import fly_vehicle
+    from ddpi_mav.offboard.params import read_param
+
+    abort = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    loop.add_signal_handler(signal.SIGINT, abort.set)
+    config = config_from_args(args)
+    vehicle = await Vehicle.connect(args.connect, heartbeat_timeout_s=args.heartbeat_timeout_s,
+                                    link_loss_s=config.watchdog.link_loss_s)
+    async with vehicle:
+        policy: Policy = policy_for(await read_param(vehicle, "MPC_THR_HOVER"))
+        return await fly_vehicle(vehicle, policy, reference_from_args(args), args.duration_s, args.output,
+                                 config=config, exploration=exploration, commander=args.commander, abort=abort,
+                                 progress=None if args.quiet else print_progress, metadata=metadata,
+                                 url=args.connect)
+
+
+__all__ = ["add_flight_arguments", "add_pd_arguments", "run_flight", "fly"]
