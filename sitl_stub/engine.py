@@ -151,13 +151,13 @@ class Engine:
         t = self.t_s
         act = self.autopilot.update(self.plant.x, self.plant.landed, t)
         self._act = act
+        self.drain_events()  # a mode change shows in a heartbeat before anything sent in the new mode
         self._setpoint_streams(act, t)
         self.plant.step(act.thrust, act.torque)
         self.step_index += 1
         self.stats.steps += 1
         self._obs = None
         self._snapshot = (self.step_index, self.plant.x, self.plant.landed, act)
-        self.drain_events()
         if self.t_s + EPS_S >= self._next_any_s:
             self._telemetry(self.t_s)
 

@@ -122,6 +122,11 @@ class RawClient:
         with self.cond:
             return [m for _, m in self.msgs[mark:] if mtype is None or m.get_type() == mtype]
 
+    def index_of(self, msg) -> int:
+        """Position of a received message (to look at what came after it)."""
+        with self.cond:
+            return next(i for i, (_, m) in enumerate(self.msgs) if m is msg)
+
     def timed_since(self, mark, mtype):
         with self.cond:
             return [(t, m) for t, m in self.msgs[mark:] if m.get_type() == mtype]
