@@ -238,8 +238,8 @@ def _param_set(eng: "Engine", m) -> int:
 
 
 def _timesync(eng: "Engine", m) -> int:
-    if m.tc1 == 0:
-        eng.send(eng.mav.timesync_encode(int(round(eng.t_s * 1e9)), m.ts1))
+    if m.tc1 == 0:  # a request; tc1 = our boot time in ns (never 0, which would read as a request)
+        eng.send(eng.mav.timesync_encode(max(1, int(round(eng.t_s * 1e9))), m.ts1))
     return 0
 
 
