@@ -125,6 +125,9 @@ class PolynomialBasis:
         X2 = X.reshape(1, -1) if single else X
         if X2.ndim != 2 or X2.shape[1] != self.n_vars:
             raise ValueError(f"expected states with {self.n_vars} columns, got shape {X.shape}")
+        if X2.shape[0] <= 16:  # a few states (closed-loop simulation, control): one vectorised power
+            out = np.prod(X2[:, None, :] ** self.exponents[None, :, :], axis=2)
+            return out[0] if single else out
         cols = np.ascontiguousarray(X2.T)  # rows are variables: contiguous products
         values: dict[tuple[int, ...], FloatArray] = {tuple([0] * self.n_vars): np.ones(X2.shape[0])}
         for key, parent, var in self._plan:

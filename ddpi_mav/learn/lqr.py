@@ -6,6 +6,8 @@ weights are compared with (examples, tests, benchmarks) and the stability check 
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_continuous_are, sqrtm
@@ -56,5 +58,9 @@ def lambda_bound(B1: ArrayLike, R: ArrayLike, Q_e: ArrayLike) -> float:
     B1 = np.asarray(B1, dtype=float)
     B1 = B1.reshape(-1, 1) if B1.ndim == 1 else B1
     M = B1 @ np.linalg.solve(np.atleast_2d(R), B1.T) @ np.atleast_2d(Q_e)
-    root = np.real_if_close(sqrtm(M))
-    return float(2.0 * np.linalg.norm(np.real(root), 2))
+    with warnings.catch_warnings():  # B1 R^-1 B1' Q_e is singular whenever m < n; sqrtm still works
+        warnings.simplefilter("ignore")
+        root = np.real(sqrtm(M))
+    if not np.allclose(root @ root, M, rtol=1e-8, atol=1e-10 * max(1.0, float(np.abs(M).max()))):
+        raise ConfigError("B1 R^-1 B1' Q_e has no square root; the lambda bound is not defined")
+    return float(2.0 * np.linalg.norm(root, 2))

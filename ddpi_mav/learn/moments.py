@@ -214,7 +214,7 @@ class Moments:
     n_samples: int
     window_samples: list[int]
     stride_samples: list[int]
-    excitation_ratio: float  # ||u - best W' psi(X)|| / ||u|| over the samples (0 = no exploration)
+    excitation_ratio: FloatArray  # (m,) per input ||u_j - best w' psi(X)|| / ||u_j|| over the samples
 
 
 class _StreamingQR:
@@ -320,8 +320,8 @@ def compute_moments(
             n_windows += rows.shape[0]
             keep = slice(0, min(len(u), stride * len(chunk)))
             excite_qr.add(np.hstack([psi[keep], u[keep]]))
-            u_energy += float(np.sum(u[keep] ** 2))
-    R_ex = excite_qr.factor()
-    resid = float(np.sum(R_ex[actor.n_features :, actor.n_features :] ** 2))
-    ratio = float(np.sqrt(resid / u_energy)) if u_energy > 0 else 0.0
+            u_energy = u_energy + np.sum(u[keep] ** 2, axis=0)
+    l = actor.n_features
+    resid = np.linalg.norm(excite_qr.factor()[l:, l:], axis=0)  # per input: part not a function W' psi(X)
+    ratio = np.where(u_energy > 0, resid / np.sqrt(np.maximum(u_energy, 1e-300)), 0.0)
     return Moments(lay, moment_qr.factor(), total, n_windows, n_samples, wins, strides, ratio)

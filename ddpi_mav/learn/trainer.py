@@ -180,11 +180,12 @@ class PolicyIterationTrainer:
             raise InsufficientExcitationError(
                 f"fewer windows than unknowns: {mom.n_windows} windows for {p} unknowns "
                 f"({lay.l_phi} critic + {lay.l_psi * lay.m} actor weights); record more data or use shorter windows/stride")
-        if mom.excitation_ratio < MIN_EXCITATION:
+        j = int(np.argmin(mom.excitation_ratio))
+        if mom.excitation_ratio[j] < MIN_EXCITATION:
             raise InsufficientExcitationError(
-                f"no exploration in the data: the applied input is a function of the state in the actor basis "
-                f"(unexplained input fraction {mom.excitation_ratio:.1e} < {MIN_EXCITATION:.0e}), so the policy is "
-                "not determined; add exploration noise to the behaviour input")
+                f"no exploration in the data: input {j + 1} is a function of the state in the actor basis "
+                f"(fraction of it not explained by the state {mom.excitation_ratio[j]:.1e} < {MIN_EXCITATION:.0e}), "
+                "so the policy is not determined; add exploration noise to the behaviour input")
         G = lay.gram(mom.total)
         self.history_: list[dict[str, float]] = []
         best, since_best, reason = np.inf, 0, "max_iter"
@@ -237,7 +238,7 @@ class PolicyIterationTrainer:
             "windows": mom.n_windows, "unknowns": int(sol.theta.shape[0]), "rank": sol.rank,
             "condition": sol.condition, "condition_full": sol.condition_full,
             "undetermined_terms": [names[j] for j in _undetermined(sol)],
-            "excitation": mom.excitation_ratio, "samples": mom.n_samples, "trajectories": n_traj,
+            "excitation": [float(v) for v in mom.excitation_ratio], "samples": mom.n_samples, "trajectories": n_traj,
             "window_samples": mom.window_samples, "stride_samples": mom.stride_samples,
             "critic_terms": lay.l_phi, "actor_terms": lay.l_psi, "inputs": lay.m,
             "stop_reason": self.stop_reason_, "residual": self.history_[-1]["residual"],
