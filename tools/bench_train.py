@@ -1,0 +1,186 @@
+"""Benchmark the policy-iteration trainer on a quadrotor-sized tracking loop.
+
+A 12-state tracking problem (three axes of ``pdd = u - 0.1 v``, ``X = [e_p; x_pd]``, quadratic
+critic on 12 variables = 78 terms, linear actor 12 terms x 3 inputs) recorded at 250 Hz for
+10 minutes (150 000 samples) under a PD behaviour policy with sum-of-sines exploration. Prints
+the fit time, the time per iteration for two log lengths, the peak traced memory of a fit, and
+the same fit done the straightforward way (all window integrals recomputed by quadrature and a
+full-size least-squares solve every iteration) with the ratio.
+
+Run: ``python tools/bench_train.py [--duration-s 600] [--rate-hz 250]``
+(BLAS threads default to 1 when run as a script, for repeatable timings on a shared machine).
+"""
+
+from __future__ import annotations
+
+import os
+
+if __name__ == "__main__":
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import resource
+import time
+import tracemalloc
+from typing import Any
+
+import numpy as np
+
+from ddpi_mav.examples.signals import SumOfSines, sample_times
+from ddpi_mav.examples.simulate import zoh_linear
+from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, discounted_lqr, linear_gain, tracking_system
+
+DRAG = 0.1
+OMEGA = (0.5, 0.5, 0.2)  # reference oscillator per axis, rad/s
+AMPLITUDE = (2.0, 2.0, 0.5)
+PHASE = (0.0, np.pi / 2, 0.0)
+KP, KD, LAM, Q_E = 2.0, 3.0, 0.01, 100.0
+
+
+def loop_model() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plant (A, B) on ``[pn, vn, pe, ve, pd, vd]`` and the reference exosystem Ad (model only)."""
+    A, B, Ad = np.zeros((6, 6)), np.zeros((6, 3)), np.zeros((6, 6))
+    for i, w in enumerate(OMEGA):
+        A[2 * i, 2 * i + 1], A[2 * i + 1, 2 * i + 1], B[2 * i + 1, i] = 1.0, -DRAG, 1.0
+        Ad[2 * i, 2 * i + 1], Ad[2 * i + 1, 2 * i] = 1.0, -(w**2)
+    return A, B, Ad
+
+
+def reference(t: np.ndarray) -> np.ndarray:
+    cols = []
+    for a, w, p in zip(AMPLITUDE, OMEGA, PHASE):
+        cols += [a * np.sin(w * t + p), a * w * np.cos(w * t + p)]
+    return np.stack(cols, axis=1)
+
+
+def initial_weights() -> np.ndarray:
+    W0 = np.zeros((12, 3))
+    for i in range(3):
+        W0[2 * i, i], W0[2 * i + 1, i] = -KP, -KD
+    return W0
+
+
+def make_data(duration_s: float, rate_hz: float, seed: int = 0) -> Trajectory:
+    """Simulated log of the loop under PD + exploration (exact zero-order-hold sampling)."""
+    A, B, _ = loop_model()
+    t = sample_times(duration_s, rate_hz, 0.0, seed)
+    xd = reference(t)
+    noise = SumOfSines.random(20, 0.3, 20.0, 3, seed + 1)(t)
+    W0 = initial_weights()
+
+    def controller(k: int, _t: float, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x - xd[k], xd[k]]) @ W0 + noise[k]
+
+    x, u = zoh_linear(A, B, xd[0] + 0.1, t, controller)
+    return Trajectory(t, np.hstack([x - xd, xd]), u)
+
+
+def _setup() -> tuple[np.ndarray, np.ndarray, PolynomialBasis, PolynomialBasis]:
+    Q = np.zeros((12, 12))
+    Q[:6, :6] = Q_E * np.eye(6)
+    return Q, np.eye(3), PolynomialBasis(12, (2,)), PolynomialBasis(12, (1,))
+
+
+def fit_timed(traj: Trajectory, window_s: float) -> tuple[PolicyIterationTrainer, float, float]:
+    """Fit; returns (trainer, total seconds, seconds per iteration from the iteration callbacks)."""
+    Q, R, critic, actor = _setup()
+    stamps: list[float] = []
+    trainer = PolicyIterationTrainer(Q, R, LAM, critic, actor, initial_weights(), window_s=window_s,
+                                     on_iteration=lambda *_: stamps.append(time.perf_counter()))
+    t0 = time.perf_counter()
+    trainer.fit(traj)
+    total = time.perf_counter() - t0
+    per_iter = (stamps[-1] - stamps[0]) / (len(stamps) - 1) if len(stamps) > 1 else total
+    return trainer, total, per_iter
+
+
+def naive_fit(traj: Trajectory, window_s: float, n_iter: int) -> tuple[np.ndarray, float]:
+    """The straightforward way: every iteration recomputes all window integrals by quadrature and
+    solves the full (windows x unknowns) column-scaled least-squares problem. Basis values are
+    evaluated once (to favour the naive method). Returns (actor weights, seconds)."""
+    Q, R, critic, actor = _setup()
+    t0 = time.perf_counter()
+    X, u, h = traj.X, traj.u_hold, np.diff(traj.t)
+    w = max(1, int(round(window_s / float(np.median(h)))))
+    starts = np.arange(0, len(h) - w + 1, w)
+    phi, psi = critic(X), actor(X)
+
+    def per_interval(values: np.ndarray) -> np.ndarray:  # trapezoid on each hold interval
+        return 0.5 * h[:, None] * (values[:-1] + values[1:])
+
+    def window_sum(per: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(per[: starts[-1] + w], starts, axis=0)
+
+    W = initial_weights()
+    for _ in range(n_iter):
+        ui = psi @ W
+        target = (psi[:, :, None] * (ui @ R)[:, None, :]).reshape(len(X), -1)  # kron(R u_i(X), psi(X))
+        held = (per_interval(psi)[:, :, None] * (u @ R)[:, None, :]).reshape(len(h), -1)  # u held: exact
+        Lam = np.hstack([phi[starts + w] - phi[starts] - LAM * window_sum(per_interval(phi)),
+                         -2.0 * window_sum(per_interval(target) - held)])
+        cost = np.sum((X @ Q) * X, axis=1) + np.sum((ui @ R) * ui, axis=1)
+        Ups = -window_sum(per_interval(cost[:, None]))[:, 0]
+        scale = np.linalg.norm(Lam, axis=0)
+        scale[scale == 0] = 1.0
+        theta = np.linalg.lstsq(Lam / scale, Ups, rcond=1e-10)[0] / scale
+        W = theta[critic.n_features :].reshape(actor.n_features, 3)
+    return W, time.perf_counter() - t0
+
+
+def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: float | None = None,
+        window_s: float = 0.01, naive: bool = True, seed: int = 0) -> dict[str, Any]:
+    """Benchmark figures (seconds, MB, relative errors) as a dict."""
+    short_duration_s = duration_s / 2 if short_duration_s is None else short_duration_s
+    traj = make_data(duration_s, rate_hz, seed)
+    n_short = int(np.searchsorted(traj.t, short_duration_s, side="right"))
+    short = Trajectory(traj.t[:n_short], traj.X[:n_short], traj.u[: n_short - 1])
+    trainer, fit_s, per_iter = fit_timed(traj, window_s)
+    _, short_fit_s, short_per_iter = fit_timed(short, window_s)
+    tracemalloc.start()
+    fit_timed(traj, window_s)
+    peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
+    tracemalloc.stop()
+    A, B, Ad = loop_model()
+    K_star = discounted_lqr(*tracking_system(A, B, Ad, Q_E * np.eye(6))[:2], _setup()[0], np.eye(3), LAM)[0]
+    K = linear_gain(_setup()[3], trainer.actor_weights_)
+    d = trainer.diagnostics_
+    out: dict[str, Any] = {
+        "samples": traj.n_samples, "short_samples": short.n_samples, "windows": d["windows"],
+        "window_samples": d["window_samples"][0], "unknowns": d["unknowns"], "rank": d["rank"],
+        "condition": d["condition"], "iterations": trainer.n_iter_, "converged": trainer.converged_,
+        "fit_s": fit_s, "per_iteration_s": per_iter, "short_fit_s": short_fit_s,
+        "short_per_iteration_s": short_per_iter, "peak_traced_mb": peak_mb,
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "feedback_gain_error": float(np.linalg.norm(K[:, :6] - K_star[:, :6]) / np.linalg.norm(K_star[:, :6])),
+    }
+    if naive:
+        W_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
+        out["naive_fit_s"] = naive_s
+        out["ratio"] = naive_s / fit_s
+        out["naive_weight_difference"] = float(np.linalg.norm(W_naive - trainer.actor_weights_)
+                                               / np.linalg.norm(trainer.actor_weights_))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration-s", type=float, default=600.0)
+    parser.add_argument("--rate-hz", type=float, default=250.0)
+    parser.add_argument("--window-s", type=float, default=0.01)
+    parser.add_argument("--no-naive", action="store_true", help="skip the straightforward fit")
+    args = parser.parse_args()
+    r = run(args.duration_s, args.rate_hz, window_s=args.window_s, naive=not args.no_naive)
+    print(f"12-state tracking loop: {r['samples']} samples at {args.rate_hz:g} Hz, {r['windows']} windows of "
+          f"{r['window_samples']} intervals, {r['unknowns']} unknowns (rank {r['rank']}, scaled condition {r['condition']:.2e})")
+    print(f"fit: {r['fit_s']:.3f} s, {r['iterations']} iterations (converged {r['converged']}), "
+          f"feedback gain error vs discounted ARE {r['feedback_gain_error']:.2e}")
+    print(f"time per iteration: {1e3 * r['per_iteration_s']:.2f} ms ({r['samples']} samples), "
+          f"{1e3 * r['short_per_iteration_s']:.2f} ms ({r['short_samples']} samples; fit {r['short_fit_s']:.3f} s)")
+    print(f"peak traced memory during a fit: {r['peak_traced_mb']:.1f} MB (process max RSS {r['max_rss_mb']:.0f} MB)")
+    if "ratio" in r:
+        print(f"straightforward fit (integrals by quadrature every iteration): {r['naive_fit_s']:.3f} s, "
+              f"ratio {r['ratio']:.1f}x (weights agree to {r['naive_weight_difference']:.1e})")
+
+
+if __name__ == "__main__":
+    main()
