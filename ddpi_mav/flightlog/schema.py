@@ -148,18 +148,55 @@ def encode_fields(fields: dict[str, Any]) -> bytes:
 
 
 def message_encoder(msg_cls: type) -> Callable[[Any, float | None], bytes]:
-    """A fast encoder ``(msg, t_boot_s) -> JSON bytes`` for one MAVLink message class."""
-    names = tuple(msg_cls.fieldnames)
-    get = operator.attrgetter(*names) if len(names) > 1 else None
+    """A fast encoder ``(msg, t_boot_s) -> JSON bytes`` for one MAVLink message class.
 
-    if get is None:
-        (only,) = names
-        def encode_one(msg: Any, t_boot_s: float | None) -> bytes:
-            return encode_fields({only: getattr(msg, only), "t_boot_s": t_boot_s})
-        return encode_one
+    Hot path of the recorder: a %-format template generated per class (``float`` fields as
+    ``%.9g``, which round-trips float32 exactly; ``double`` as ``repr``; integers as ``%d``)
+    is about 3x faster than building a dict for ``json``. Anything the template cannot write
+    as strict JSON (NaN, infinities, ``char[]`` strings) takes the general path.
+    """
+    fields = message_fields(msg_cls)
+    if any(f.c_type == "char" for f in fields):
+        return _general_encoder(msg_cls)
+    slots, args = [], []
+    for f in fields:
+        spec = "%.9g" if f.c_type == "float" else "%r" if f.c_type == "double" else "%d"
+        if f.array_length:
+            slots.append(f'"{f.name}":[' + ",".join([spec] * f.array_length) + "]")
+            args.append(f"*m.{f.name}")
+        else:
+            slots.append(f'"{f.name}":{spec}')
+            args.append(f"m.{f.name}")
+    template = "{" + ",".join(slots) + ',"t_boot_s":%s}'
+    general = _general_encoder(msg_cls)
+    source = (f"def encode(m, t_boot_s):\n"
+              f"    text = TEMPLATE % ({', '.join(args)}, 'null' if t_boot_s is None else repr(t_boot_s))\n"
+              f"    if 'nan' in text or 'inf' in text:\n"
+              f"        return general(m, t_boot_s)\n"
+              f"    return text.encode()\n")
+    namespace: dict[str, Any] = {"TEMPLATE": template, "general": general}
+    try:
+        exec(source, namespace)  # noqa: S102 - code generated from the dialect's own field names
+    except SyntaxError:
+        return general
+    encode = namespace["encode"]
+
+    def checked(msg: Any, t_boot_s: float | None) -> bytes:
+        try:
+            return encode(msg, t_boot_s)
+        except (TypeError, ValueError):  # e.g. an array shorter than declared
+            return general(msg, t_boot_s)
+    return checked
+
+
+def _general_encoder(msg_cls: type) -> Callable[[Any, float | None], bytes]:
+    names = tuple(msg_cls.fieldnames)
+    get = operator.attrgetter(*names)
+    single = len(names) == 1
 
     def encode(msg: Any, t_boot_s: float | None) -> bytes:
-        fields = dict(zip(names, get(msg)))
+        values = (get(msg),) if single else get(msg)
+        fields = dict(zip(names, values))
         fields["t_boot_s"] = t_boot_s
         return encode_fields(fields)
     return encode

@@ -22,6 +22,9 @@ from ddpi_mav.errors import ConfigError
 MAVLinkMessage = dialect.MAVLink_message
 _BAD = dialect.MAVLink_bad_data
 _UNKNOWN = dialect.MAVLink_unknown
+_V1, _V2 = dialect.PROTOCOL_MARKER_V1, dialect.PROTOCOL_MARKER_V2
+_FRAME_V1, _FRAME_V2 = dialect.HEADER_LEN_V1 + 2, dialect.HEADER_LEN_V2 + 2  # header + CRC, without payload
+_SIG_LEN, _SIGNED = dialect.MAVLINK_SIGNATURE_BLOCK_LEN, dialect.MAVLINK_IFLAG_SIGNED
 _SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z, MAVLink 2 signing epoch
 #: PX4's unsigned whitelist (newest PX4 also lets HEARTBEAT through unsigned; PX4_CONTRACT §7)
 PX4_UNSIGNED_WHITELIST = frozenset({dialect.MAVLINK_MSG_ID_HEARTBEAT, dialect.MAVLINK_MSG_ID_RADIO_STATUS,
@@ -69,23 +72,21 @@ class MavlinkCodec:
     def feed(self, data: bytes, datagram: bool = False) -> list[Any]:
         """Parse ``data``; return the good messages (bad and unknown frames only counted).
 
-        With ``datagram=True`` a frame left incomplete at the end of ``data`` is dropped (and
-        counted) instead of being spliced with the next datagram, as UDP frames never span
-        datagrams; that keeps one truncated frame from costing the next good one.
+        With ``datagram=True`` ``data`` is one UDP datagram: frames never span datagrams, so
+        each is cut out by its header and decoded directly (faster than pymavlink's byte
+        stream parser), and a frame left incomplete at the end is dropped and counted instead
+        of being spliced with the next datagram (which would cost the next good frame too).
         """
         self.bytes_received += len(data)
+        if datagram:
+            return self._feed_datagram(data)
         parsed = self.mav.parse_buffer(data)
-        if datagram and self.mav.buf_len() > 0:
-            self._reset_parser()
-            self.bad_frames += 1
-            self.last_bad_reason = "truncated frame at end of datagram"
         if not parsed:
             return []
         good = []
         for msg in parsed:
             if isinstance(msg, _BAD):
-                self.bad_frames += 1
-                self.last_bad_reason = msg.reason
+                self._bad(msg.reason)
             elif isinstance(msg, _UNKNOWN):
                 self.unknown_frames += 1
             else:
@@ -93,10 +94,49 @@ class MavlinkCodec:
         self.frames_received += len(good)
         return good
 
-    def _reset_parser(self) -> None:
-        self.mav.buf = bytearray()
-        self.mav.buf_index = 0
-        self.mav.expected_length = dialect.HEADER_LEN_V1 + 2
+    def _feed_datagram(self, data: bytes) -> list[Any]:
+        good = []
+        n, pos = len(data), 0
+        decode = self.mav.decode
+        while pos < n:
+            magic = data[pos]
+            if magic == _V2 and pos + 3 <= n:
+                flags = data[pos + 2]
+                end = pos + _FRAME_V2 + data[pos + 1] + (_SIG_LEN if flags & _SIGNED else 0)
+            elif magic == _V1 and pos + 2 <= n:
+                flags, end = 0, pos + _FRAME_V1 + data[pos + 1]
+            elif magic in (_V1, _V2):
+                self._bad("truncated frame at end of datagram")
+                break
+            else:
+                start = pos  # skip to the next possible frame start, as pymavlink's robust parser
+                while pos < n and data[pos] != _V2 and data[pos] != _V1:
+                    pos += 1
+                self._bad(f"bad prefix ({pos - start} bytes)")
+                continue
+            if end > n:
+                self._bad("truncated frame at end of datagram")
+                break
+            frame = bytearray(data[pos:end])
+            pos = end
+            if flags & ~_SIGNED:
+                self._bad(f"invalid incompat_flags 0x{flags:x}")
+                continue
+            try:
+                msg = decode(frame)
+            except dialect.MAVError as error:
+                self._bad(error.message)
+                continue
+            if isinstance(msg, _UNKNOWN):
+                self.unknown_frames += 1
+            else:
+                good.append(msg)
+        self.frames_received += len(good)
+        return good
+
+    def _bad(self, reason: str) -> None:
+        self.bad_frames += 1
+        self.last_bad_reason = reason
 
     # -- sending -----------------------------------------------------------------------------
     def encode(self, msg: Any, force_mavlink1: bool = False) -> bytes:
@@ -179,8 +219,8 @@ def message_fields(cls_or_msg: Any) -> list[FieldSpec]:
     """The fields of a message class (or instance) in MAVLink XML order."""
     cls = cls_or_msg if isinstance(cls_or_msg, type) else type(cls_or_msg)
     units = cls.fieldunits_by_name
-    return [FieldSpec(n, t, a, units.get(n, ""))
-            for n, t, a in zip(cls.fieldnames, cls.fieldtypes, cls.array_lengths)]
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # array_lengths is in wire order
+    return [FieldSpec(n, t, lengths[n], units.get(n, "")) for n, t in zip(cls.fieldnames, cls.fieldtypes)]
 
 
 def message_id(name: str) -> int:

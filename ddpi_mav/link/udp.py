@@ -3,6 +3,10 @@
 ``udpin`` binds the endpoint and replies to whoever sent the last datagram (like pymavlink's
 ``udpin:`` and MAVSDK's ``udpin://``); ``udpout`` binds an ephemeral port and sends to the
 endpoint. Every received datagram is stamped with ``time.time_ns()`` on arrival.
+
+The socket is registered with the event loop's reader callback and drained (up to
+``RECV_BATCH`` datagrams) on each wake-up, instead of asyncio's one-datagram-per-wake-up
+``DatagramProtocol``: at thousands of datagrams per second that halves the CPU per message.
 """
 
 from __future__ import annotations
@@ -17,64 +21,72 @@ from ddpi_mav.link.url import Endpoint
 
 DatagramHandler = Callable[[bytes, tuple, int], None]
 RECV_BUFFER_BYTES = 4 * 1024 * 1024
+RECV_BATCH = 256
+MAX_DATAGRAM = 65535
 
 
-class UdpLink(asyncio.DatagramProtocol):
-    """One UDP socket; use :meth:`open`. ``on_datagram(data, addr, t_recv_ns)`` is called per datagram."""
+class UdpLink:
+    """One non-blocking UDP socket on the running loop; use :meth:`open`.
 
-    def __init__(self, endpoint: Endpoint, on_datagram: DatagramHandler) -> None:
+    ``on_datagram(data, addr, t_recv_ns)`` is called for every datagram, in arrival order.
+    """
+
+    def __init__(self, endpoint: Endpoint, on_datagram: DatagramHandler, sock: socket.socket) -> None:
         self.endpoint = endpoint
         self.on_datagram = on_datagram
+        self.sock = sock
         self.remote: tuple | None = endpoint.address if endpoint.direction == "out" else None
-        self.transport: asyncio.DatagramTransport | None = None
         self.datagrams_received = 0
         self.datagrams_sent = 0
         self.send_errors = 0
         self.unsent = 0   # datagrams dropped because no peer is known yet (udpin before any packet)
-        self.closed = asyncio.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._closed = False
 
     @classmethod
     async def open(cls, endpoint: Endpoint, on_datagram: DatagramHandler) -> UdpLink:
-        """Bind the socket; LinkError (naming the address) if that fails."""
-        sock = _make_socket(endpoint)
-        link = cls(endpoint, on_datagram)
-        loop = asyncio.get_running_loop()
-        await loop.create_datagram_endpoint(lambda: link, sock=sock)
+        """Bind the socket and start reading; LinkError (naming the address) if binding fails."""
+        link = cls(endpoint, on_datagram, _make_socket(endpoint))
+        if endpoint.direction == "out":
+            link.remote = _resolve(endpoint, link.sock.family)
+        link._loop = asyncio.get_running_loop()
+        link._loop.add_reader(link.sock.fileno(), link._drain)
         return link
 
     @property
     def local_address(self) -> tuple:
         """``(host, port)`` actually bound."""
-        assert self.transport is not None
-        return self.transport.get_extra_info("sockname")[:2]
+        return self.sock.getsockname()[:2]
 
-    # -- asyncio.DatagramProtocol ----------------------------------------------------------------
-    def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        self.transport = transport  # type: ignore[assignment]
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` ran."""
+        return self._closed
 
-    def datagram_received(self, data: bytes, addr: tuple) -> None:
-        t_recv_ns = time.time_ns()
-        self.datagrams_received += 1
-        if self.endpoint.direction == "in":
-            self.remote = addr
-        self.on_datagram(data, addr, t_recv_ns)
+    def _drain(self) -> None:
+        recv, handle, incoming = self.sock.recvfrom, self.on_datagram, self.endpoint.direction == "in"
+        for _ in range(RECV_BATCH):
+            try:
+                data, addr = recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # e.g. ICMP port unreachable reported on a later recv
+                self.send_errors += 1
+                return
+            self.datagrams_received += 1
+            if incoming:
+                self.remote = addr
+            handle(data, addr, time.time_ns())
 
-    def error_received(self, exc: Exception) -> None:
-        self.send_errors += 1  # e.g. ICMP port unreachable from a peer not up yet
-
-    def connection_lost(self, exc: Exception | None) -> None:
-        self.closed.set()
-
-    # -- sending ---------------------------------------------------------------------------------
     def send(self, data: bytes) -> bool:
         """Send one datagram to the peer; False (and counted) if no peer is known or it failed."""
-        if self.transport is None or self.transport.is_closing():
+        if self._closed:
             return False
         if self.remote is None:
             self.unsent += 1
             return False
         try:
-            self.transport.sendto(data, self.remote)
+            self.sock.sendto(data, self.remote)
         except OSError:
             self.send_errors += 1
             return False
@@ -82,9 +94,13 @@ class UdpLink(asyncio.DatagramProtocol):
         return True
 
     def close(self) -> None:
-        """Close the socket (idempotent)."""
-        if self.transport is not None and not self.transport.is_closing():
-            self.transport.close()
+        """Stop reading and close the socket (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._loop is not None and not self._loop.is_closed():
+            self._loop.remove_reader(self.sock.fileno())
+        self.sock.close()
 
 
 def _make_socket(endpoint: Endpoint) -> socket.socket:
@@ -110,3 +126,12 @@ def _local_for(remote_host: str, family: int) -> str:
     if remote_host in ("localhost", "::1") or remote_host.startswith("127."):
         return "::1" if family == socket.AF_INET6 else "127.0.0.1"
     return "::" if family == socket.AF_INET6 else "0.0.0.0"
+
+
+def _resolve(endpoint: Endpoint, family: int) -> tuple:
+    """The peer address of a ``udpout`` endpoint, resolved once (LinkError if the name is unknown)."""
+    try:
+        infos = socket.getaddrinfo(endpoint.host, endpoint.port, family, socket.SOCK_DGRAM)
+    except OSError as error:
+        raise LinkError(f"cannot resolve {endpoint.host!r} for {endpoint.url}: {error.strerror or error}") from None
+    return infos[0][4]

@@ -42,6 +42,7 @@ class CountingRelay:
         self.parser = mavlink2.MAVLink(None)
         self.parser.robust_parsing = True
         self.first_seen = None
+        self.vehicle_time_s = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
@@ -59,6 +60,7 @@ class CountingRelay:
             for msg in self.parser.parse_buffer(data) or []:
                 if msg.get_type() not in ("BAD_DATA",) and msg.get_srcSystem() == 1 and msg.get_srcComponent() == 1:
                     self.counts[msg.get_type()] += 1
+                    self.vehicle_time_s = max(self.vehicle_time_s, getattr(msg, "time_boot_ms", 0) * 1e-3)
             self.sock.sendto(data, self.recorder)
 
     def __enter__(self):
@@ -106,7 +108,9 @@ def recording(tmp_path_factory):
             while relay.first_seen is None and time.monotonic() < deadline:
                 time.sleep(0.01)
             assert relay.first_seen is not None, "the stub sent nothing"
-            time.sleep(VEHICLE_SECONDS / SPEED)
+            deadline = time.monotonic() + 10 * VEHICLE_SECONDS / SPEED  # the stub may run slower than x5
+            while relay.vehicle_time_s < VEHICLE_SECONDS + 0.1 and time.monotonic() < deadline:
+                time.sleep(0.01)
             stub.send_signal(signal.SIGINT)
             stub_out = stub.communicate(timeout=20)
             time.sleep(0.5)  # let the last datagrams through

@@ -103,3 +103,10 @@ def test_message_metadata():
     assert names[:3] == ["time_boot_ms", "type_mask", "q"]
     with pytest.raises(ConfigError):
         message_id("NOT_A_MESSAGE")
+
+
+def test_message_fields_pair_array_lengths_with_the_right_names():
+    fields = {f.name: f for f in message_fields(message_class("ATTITUDE_TARGET"))}
+    assert fields["q"].array_length == 4 and fields["q"].c_type == "float"
+    assert fields["type_mask"].array_length == 0 and fields["type_mask"].c_type == "uint8_t"
+    assert fields["body_roll_rate"].units == "rad/s"
