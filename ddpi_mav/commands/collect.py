@@ -10,11 +10,14 @@ from ddpi_mav.quad.behaviour import make_exploration
 HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along a reference, offboard, "
         "and log telemetry, set-points, reference and excitation to an MCAP file for `ddpi-mav train`.")
 
-#: exploration defaults (see the issue note: largest amplitudes that keep the spiral RMS error < 0.3 m)
-EXPLORE_POS_AMP_M_S2 = 0.1
-EXPLORE_ATT_AMP = 0.004
+#: Exploration defaults, measured on the stub (lockstep, 20 s spiral, seeds 0 and 3): 20 sines of
+#: 0.35 m/s^2 in 0.5..10 rad/s = 1.1 m/s^2 RMS per axis (16x the seed's 0.07) keep the RMS position
+#: error over the last 10 s at 0.14-0.16 m (both inner modes) with < 1 % of steps saturated; a 20 rad/s
+#: band makes the torque PD saturate, 0.6 m/s^2 reaches the tilt limit. 0.02 on the torques (0.063 RMS).
+EXPLORE_POS_AMP_M_S2 = 0.35
+EXPLORE_ATT_AMP = 0.02
 EXPLORE_COUNT = 20
-EXPLORE_BAND_RAD_S = (0.5, 20.0)
+EXPLORE_BAND_RAD_S = (0.5, 10.0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -120,7 +120,8 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
                    help="ATTITUDE_TARGET/ACTUATOR_CONTROL_TARGET rate asked (above the set-point rate: one per set-point)")
     s.add_argument("--tilt-max-deg", type=tilt_deg, default=35.0)
     s.add_argument("--thrust-max", type=unit_interval, default=None, help="thrust cap (default 1)")
-    s.add_argument("--torque-max", type=floats(3), default=(0.6, 0.6, 0.6), metavar="R,P,Y")
+    s.add_argument("--torque-max", type=floats(3), default=(1.0, 1.0, 1.0), metavar="R,P,Y",
+                   help="|normalised torque| caps, --inner torque (default 1,1,1)")
     s.add_argument("--stop-mode", choices=("HOLD", "LAND"), default="HOLD", help="mode requested on every stop")
     s.add_argument("--geofence-ned-m", type=floats(6), default=None, metavar="NMIN,NMAX,EMIN,EMAX,DMIN,DMAX",
                    help="absolute box (default: the planned path + --geofence-margin-m)")

@@ -40,7 +40,7 @@ class Limits:
     tilt_max_rad: float = math.radians(35.0)
     thrust_min: float = 0.0
     thrust_max: float = 1.0
-    torque_max: Vec3 = (0.5, 0.5, 0.3)
+    torque_max: Vec3 = (1.0, 1.0, 1.0)
     min_vertical_fraction: float = 0.2  # keep at least this fraction of g of upward specific thrust
 
     def __post_init__(self) -> None:

@@ -73,10 +73,13 @@ class AttitudePD:
     """Normalised torque ``kp (angle_d - angle) + kd (rate_d - rate)`` per axis (roll, pitch, yaw).
 
     Gains per axis, in normalised torque per rad and per rad/s; angle errors wrapped to [-pi, pi).
+    The defaults suit the stub's vehicle (full torque 0.5/0.5/0.1 N m on J = 5.1/5.1/10.2 g m^2,
+    i.e. 98/98/9.8 rad/s^2): roll/pitch natural frequency 12 rad/s, damping 0.8; yaw 5 rad/s, 0.8 --
+    about 6x faster than the position PD (poles -2, -2), and slow enough for 100 Hz set-points.
     """
 
-    kp: Vec3 = (0.5, 0.5, 0.3)
-    kd: Vec3 = (0.08, 0.08, 0.06)
+    kp: Vec3 = (1.5, 1.5, 2.5)
+    kd: Vec3 = (0.2, 0.2, 0.8)
 
     def __call__(self, x_a: FloatArray, x_ad: FloatArray) -> FloatArray:
         e_a, e_r = _axis_errors(x_a, x_ad, wrap=True)

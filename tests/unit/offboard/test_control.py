@@ -62,7 +62,7 @@ def test_attitude_reference_rate_is_the_backward_difference_on_vehicle_time():
 
 
 def test_torque_mode_runs_the_attitude_pd_and_clips():
-    limits = Limits(torque_max=(0.1, 0.1, 0.1))
+    limits = Limits(torque_max=(0.1, 0.1, 0.1))  # tighter than the default
     expl = bh.make_exploration(0.0, 0.02, 5, (1.0, 5.0), seed=4)
     policy = bh.BehaviourPolicy(attitude=bh.AttitudePD(kp=(1.0, 1.0, 1.0), kd=(0.0, 0.0, 0.0)))
     ctl = CascadeController(policy, limits, inner="torque", exploration=expl)

@@ -1,0 +1,111 @@
+"""``ddpi-mav collect`` against the stub subprocess: the issue's acceptance flight, both inner modes.
+
+20 s on the spiral (lockstep stub): set-points at the requested rate on the vehicle clock,
+reference and excitation logged, OFFBOARD reached, RMS position error over the last 10 s below
+0.3 m (recomputed here from the logged telemetry), the event log ends with the stop reason, and
+the vehicle is then in HOLD and not falling.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import numpy as np
+import pytest
+
+from ddpi_mav.flightlog import read_flight_log
+from ddpi_mav.link.px4_modes import decode_custom_mode
+from test_fly_support import StubProcess, free_udp_port, observe_vehicle, run_cli, tracking_error_from_log
+
+DURATION_S = 20.0
+
+
+@pytest.fixture(scope="module", params=["autopilot", "torque"])
+def collected(request, tmp_path_factory):
+    """One collect per inner mode; yields (inner, log path, CLI result, what the vehicle did after)."""
+    inner = request.param
+    out = tmp_path_factory.mktemp(f"collect_{inner}") / "flight.mcap"
+    port = free_udp_port()
+    with StubProcess(port, lockstep=True) as stub:
+        result = run_cli("collect", "--connect", f"udpin://127.0.0.1:{port}", "--trajectory", "spiral",
+                         "--duration-s", str(DURATION_S), "-o", str(out), "--inner", inner, "--rate-hz", "100",
+                         "--seed", "0", "--quiet", timeout=80)
+        after = asyncio.run(observe_vehicle(stub.port, seconds=2.0, lockstep=True))
+    return inner, out, result, after
+
+
+def test_collect_exits_cleanly_and_reports(collected):
+    _, out, result, _ = collected
+    assert result.returncode == 0, result.stderr
+    assert "stop: DURATION_ELAPSED" in result.stdout and "RMS position error" in result.stdout
+    assert out.exists()
+
+
+def test_setpoints_at_the_requested_rate_on_the_vehicle_clock(collected):
+    inner, out, _, _ = collected
+    log = read_flight_log(out)
+    assert not log.truncated
+    sp = log.topic("/ddpi/setpoint")
+    t = sp["t_boot_s"]
+    rate = (len(t) - 1) / (t[-1] - t[0])
+    assert rate == pytest.approx(100.0, rel=0.02)
+    assert np.all(np.diff(t) > 0)
+    assert set(sp["kind"]) == {"attitude" if inner == "autopilot" else "actuator"}
+    thrust = sp["thrust"]
+    assert np.all((thrust >= 0) & (thrust <= 1))
+    if inner == "autopilot":
+        q = sp["q_wxyz"]
+        np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-9)
+        tilt = np.degrees(np.arccos(np.clip(1 - 2 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1, 1)))
+        assert tilt.max() <= 35.0 + 1e-6  # the default tilt limit, after saturation
+    else:
+        assert np.all(np.abs(sp["torque"]) <= 1.0)
+    # every set-point carries the host send time, increasing
+    assert np.all(np.diff(sp["t_send_ns"]) > 0)
+
+
+def test_reference_and_excitation_topics_and_metadata(collected):
+    inner, out, _, _ = collected
+    log = read_flight_log(out)
+    ref, exc = log.topic("/ddpi/reference"), log.topic("/ddpi/excitation")
+    assert len(ref) == len(log.topic("/ddpi/setpoint"))
+    for field in ("p_ned_m", "v_ned_m_s", "a_ned_m_s2", "euler_d_rad", "euler_rate_d_rad_s"):
+        assert ref[field].shape == (len(ref), 3) and np.all(np.isfinite(ref[field]))
+    loops = set(exc["loop"])
+    assert loops == ({"position"} if inner == "autopilot" else {"position", "attitude"})
+    pos_exc = exc["value"][exc["loop"] == "position"]
+    assert np.sqrt(np.mean(pos_exc**2)) > 0.5  # m/s^2: well above the seed's 0.07
+    meta = log.metadata["ddpi"]
+    assert json.loads(meta["trajectory"])["reference"]["name"] == "spiral"
+    assert json.loads(meta["inner"])["mode"] == inner
+    behaviour = json.loads(meta["behaviour"])
+    assert behaviour["policy"]["kind"] == "pd" and behaviour["exploration"]["position"]["count"] == 20
+    assert 0 < json.loads(meta["loops"])["position"]["hover_thrust"] < 1
+
+
+def test_mode_went_offboard_and_tracking_error_is_small(collected):
+    _, out, _, _ = collected
+    log = read_flight_log(out)
+    modes = [decode_custom_mode(int(m)) for m in log.topic("/vehicle/heartbeat")["custom_mode"]]
+    assert "OFFBOARD" in modes
+    t, err = tracking_error_from_log(out)
+    assert t[-1] == pytest.approx(DURATION_S, abs=0.05)
+    rms_last_10 = float(np.sqrt(np.mean(err[t >= t[-1] - 10.0] ** 2)))
+    assert rms_last_10 < 0.3
+
+
+def test_event_log_ends_with_the_stop_reason_and_vehicle_holds(collected):
+    _, out, _, after = collected
+    events = read_flight_log(out).topic("/ddpi/event")
+    names = list(events["event"])
+    assert names[0] == "start" and names[-1] == "stop"
+    assert [n for n in names if n in ("prestream", "engage", "armed", "offboard", "climb", "track")] == \
+        ["engage", "armed", "offboard", "climb", "track"]
+    assert events["stop_reason"][-1] == "DURATION_ELAPSED"
+    assert after["modes"] == {"HOLD"} and after["armed"]
+    s = after["samples"]
+    assert s[-1, 0] - s[0, 0] >= 1.9
+    # columns: t, n, e, d, vn, ve, vd. Not falling: never moving down, ends where it stopped climbing.
+    assert s[:, 6].max() < 0.2
+    assert abs(s[-1, 6]) < 0.1 and abs(s[-1, 3] - s[0, 3]) < 0.5 and s[-1, 3] < -5.0
