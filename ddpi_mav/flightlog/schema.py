@@ -15,7 +15,7 @@ import operator
 from collections.abc import Callable
 from typing import Any
 
-from ddpi_mav.link.codec import boot_time_getter, message_fields
+from ddpi_mav.link.codec import message_fields
 
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"

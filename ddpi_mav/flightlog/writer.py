@@ -20,6 +20,7 @@ from mcap.writer import CompressionType, Writer
 from ddpi_mav import __version__
 from ddpi_mav.errors import DdpiError
 from ddpi_mav.flightlog import schema as sc
+from ddpi_mav.link.codec import boot_time_getter
 from ddpi_mav.samples import SetpointSample
 
 
@@ -208,7 +209,7 @@ class FlightLogWriter:
 
     def _register_mavlink(self, cls: type) -> tuple[int, Any, Any]:
         channel = self._register(sc.vehicle_topic(cls.msgname), sc.mavlink_schema(cls))
-        entry = (channel, sc.boot_time_getter(cls), sc.message_encoder(cls))
+        entry = (channel, boot_time_getter(cls), sc.message_encoder(cls))
         self._mavlink[cls] = entry
         return entry
 

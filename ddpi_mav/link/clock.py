@@ -42,15 +42,18 @@ class VehicleClock:
         A message timestamp this far behind the newest one means the vehicle rebooted.
     refit_s : float
         Host seconds between rate refits (the anchor follows every sample).
+    max_timesync_rtt_s : float
+        TIMESYNC round trips longer than this are ignored (their midpoint is too uncertain).
     """
 
     def __init__(self, window_s: float = 3.0, min_spacing_s: float = 0.005, max_extrapolation_s: float = 1.0,
-                 reset_jump_s: float = 2.0, refit_s: float = 0.05) -> None:
+                 reset_jump_s: float = 2.0, refit_s: float = 0.05, max_timesync_rtt_s: float = 0.02) -> None:
         self.window_s = window_s
         self.min_spacing_s = min_spacing_s
         self.max_extrapolation_s = max_extrapolation_s
         self.reset_jump_s = reset_jump_s
         self.refit_s = refit_s
+        self.max_timesync_rtt_ns = int(max_timesync_rtt_s * 1e9)
         self.resets = -1
         self.reset()
 
@@ -67,6 +70,7 @@ class VehicleClock:
         self.latest_t_boot_s: float | None = None
         self.latest_host_ns: int | None = None
         self.timesync_samples = 0
+        self.timesync_rejected = 0
         self.resets += 1
 
     # -- samples ---------------------------------------------------------------------------
@@ -91,7 +95,8 @@ class VehicleClock:
 
     def add_timesync(self, t_send_ns: int, t_recv_ns: int, t_vehicle_s: float) -> None:
         """A TIMESYNC round trip: sent at ``t_send_ns``, answered with vehicle time ``t_vehicle_s``."""
-        if t_recv_ns < t_send_ns:
+        if not 0 <= t_recv_ns - t_send_ns <= self.max_timesync_rtt_ns:
+            self.timesync_rejected += 1
             return
         x = self._x((t_send_ns + t_recv_ns) // 2)
         self._sync_anchor = (x, t_vehicle_s)

@@ -17,19 +17,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ddpi_mav.errors import CommandError, LinkError, NoHeartbeatError
+from ddpi_mav.errors import LinkError, NoHeartbeatError
 from ddpi_mav.link import telemetry as tm
+from ddpi_mav.link.actions import VehicleActions
 from ddpi_mav.link.clock import VehicleClock
-from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, dialect, load_signing_key, message_id
-from ddpi_mav.link.command import CommandSender, result_name
-from ddpi_mav.link.px4_modes import canonical_mode_name, main_sub_of
+from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, dialect, load_signing_key
+from ddpi_mav.link.command import CommandSender
 from ddpi_mav.link.seqstats import SequenceTracker
 from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
 Listener = Callable[[Any, int], None]
-ACCEPTED = dialect.MAV_RESULT_ACCEPTED
 _TICK_S = 0.05
 
 
@@ -37,7 +36,7 @@ class TelemetryTimeout(LinkError, TimeoutError):
     """No telemetry newer than the requested vehicle time arrived in time."""
 
 
-class Vehicle:
+class Vehicle(VehicleActions):
     """A MAVLink autopilot seen through one UDP endpoint; build it with :meth:`connect`.
 
     Parameters (of :meth:`connect` and the constructor)
@@ -229,55 +228,6 @@ class Vehicle:
         if self._link is None:
             raise LinkError("link not open")
         return self._link.send(self.codec.encode(msg))
-
-    def _target(self, compid: int | None = None) -> tuple[int, int]:
-        if self.sysid is None:
-            raise LinkError(f"no autopilot heard on {self.endpoint.url} yet")
-        return self.sysid, self.compid if compid is None else compid
-
-    async def command_long(self, command: int, *params: float, retries: int = 3, timeout_s: float = 0.5,
-                           target_component: int | None = None) -> int:
-        """Send COMMAND_LONG (unset params NaN) until ACKed; the MAV_RESULT. CommandError on timeout."""
-        return await self.commands.command_long(self._target(target_component), command, params,
-                                                retries=retries, timeout_s=timeout_s)
-
-    async def _checked(self, what: str, command: int, *params: float) -> None:
-        result = await self.command_long(command, *params)
-        if result != ACCEPTED:
-            extra = f" ({self.last_statustext})" if self.last_statustext else ""
-            raise CommandError(f"{what} rejected by the vehicle: {result_name(result)}{extra}")
-
-    async def arm(self, force: bool = False, confirm_timeout_s: float = 3.0) -> None:
-        """Arm (``force`` skips pre-arm checks: p2 = 21196); waits for the heartbeat to show it."""
-        await self._checked("arming", dialect.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 21196.0 if force else 0.0)
-        await self._confirm(lambda: self.armed, "armed", confirm_timeout_s)
-
-    async def disarm(self, force: bool = False, confirm_timeout_s: float = 3.0) -> None:
-        """Disarm (``force`` also in flight); waits for the heartbeat to show it."""
-        await self._checked("disarming", dialect.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 21196.0 if force else 0.0)
-        await self._confirm(lambda: not self.armed, "disarmed", confirm_timeout_s)
-
-    async def set_mode(self, mode: str, confirm_timeout_s: float = 3.0) -> None:
-        """Switch PX4 mode (DO_SET_MODE, p1 = 1 | 128 if armed); waits for the heartbeat to show it."""
-        name = canonical_mode_name(mode)
-        main, sub = main_sub_of(name)
-        base = float(dialect.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (dialect.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0))
-        await self._checked(f"mode {name}", dialect.MAV_CMD_DO_SET_MODE, base, float(main), float(sub))
-        await self._confirm(lambda: self.mode == name, f"in mode {name}", confirm_timeout_s)
-
-    async def _confirm(self, check: Callable[[], bool], what: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not check():
-            if time.monotonic() > deadline:
-                raise CommandError(f"command ACKed but the vehicle's heartbeat does not show it {what} "
-                                   f"after {timeout_s:g} s (mode {self.mode or '?'}, armed {self.armed})")
-            await asyncio.sleep(0.01)
-
-    async def request_message_interval(self, msg: int | str, rate_hz: float) -> int:
-        """SET_MESSAGE_INTERVAL for a message id or name (rate <= 0 disables it); the MAV_RESULT."""
-        msg_id = msg if isinstance(msg, int) else message_id(msg)
-        interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
-        return await self.command_long(dialect.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval_us)
 
     # -- statistics ------------------------------------------------------------------------------
     def loss_stats(self) -> dict[str, Any]:

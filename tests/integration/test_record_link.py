@@ -133,6 +133,14 @@ def test_faults_are_counted_and_survived():
     run(body, fault_ratio=0.15, rates_hz={"ATTITUDE": 200.0})
 
 
+def test_mavlink1_autopilot():
+    async def body(v, peer):
+        await v.wait_telemetry(0.0, 2.0, msg_types={"ATTITUDE"})
+        await v.arm()
+        assert v.armed and v.attitude is not None and v.codec.bad_frames == 0
+    run(body, mavlink1=True)
+
+
 def test_signed_link():
     key = bytes(range(32))
 

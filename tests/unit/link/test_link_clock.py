@@ -84,3 +84,11 @@ def test_timesync_samples_alone():
 
 def test_no_estimate_before_samples():
     assert VehicleClock().estimate(T0) is None
+
+
+def test_slow_timesync_round_trips_are_ignored():
+    clock = VehicleClock(max_timesync_rtt_s=0.01)
+    clock.add_timesync(T0, T0 + 50_000_000, 100.0)
+    assert not clock.ready and clock.timesync_rejected == 1
+    clock.add_timesync(T0, T0 + 2_000_000, 100.0)
+    assert clock.estimate(T0 + 1_000_000) == pytest.approx(100.0)

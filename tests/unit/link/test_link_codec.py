@@ -31,6 +31,8 @@ def test_mavlink1_frames_are_accepted():
     assert frame[0] == 0xFE
     (msg,) = gcs.feed(frame)
     assert msg.get_type() == "HEARTBEAT" and msg.custom_mode == 50593792
+    (msg,) = gcs.feed(frame, datagram=True)
+    assert msg.get_type() == "HEARTBEAT" and msg.get_header().seq == 0
 
 
 def test_bad_crc_and_garbage_are_counted_not_raised():
