@@ -49,6 +49,7 @@ class StubConfig:
     home: Home = field(default_factory=Home)
     heartbeat_hz: float = 1.0
     peer_timeout_s: float = 10.0
+    min_wake_s: float = 0.001  # accelerated time: physics runs in batches of at least this much wall time
 
     def __post_init__(self) -> None:
         if self.physics_rate_hz not in (500.0, 1000.0):
@@ -64,6 +65,8 @@ class StubConfig:
             raise ConfigError("signing key must be 32 bytes")
         if not self.heartbeat_hz >= 1.0:
             raise ConfigError(f"heartbeat rate must be >= 1 Hz, got {self.heartbeat_hz}")
+        if not self.min_wake_s >= 0:
+            raise ConfigError(f"min_wake_s must be >= 0, got {self.min_wake_s}")
 
 
 @dataclass
@@ -161,6 +164,9 @@ class StubServer:
         self._stop = threading.Event()
         self._wall0 = 0.0
         self._error: BaseException | None = None
+        # Each wake-up costs tens of microseconds of CPU, so accelerated time runs steps in batches
+        # (5 steps = 1 ms of wall time at x10); speed 1 wakes every step (2 ms).
+        self._batch = max(1, min(self.pacer.max_burst, int(c.min_wake_s * c.speed / self.engine.dt_s)))
 
     # --- public API ---------------------------------------------------------------------------
     @property
@@ -187,7 +193,8 @@ class StubServer:
                 "echoes": e.echoes, "frames_sent": e.sent, "frames_received": c.frames, "bad_frames": c.bad_frames,
                 "unknown_frames": c.unknown, "signature_rejects": c.signature_rejects,
                 "rx_datagrams": link.rx_datagrams, "tx_datagrams": link.tx_datagrams,
-                "tx_dropped": link.tx_dropped, "slips": self.pacer.slips, "peers": len(self._link.peers) if self._link else 0}
+                "tx_dropped": link.tx_dropped, "slips": self.pacer.slips, "peers": len(self._link.peers) if self._link else 0,
+                "error": repr(self._error) if self._error else None}
 
     def banner(self) -> str:
         c, (host, port) = self.config, self.address
@@ -241,7 +248,7 @@ class StubServer:
     def _run_safely(self) -> None:
         try:
             self._run()
-        except BaseException as exc:  # surfaced by tests through stats()/stop(); keep the thread quiet
+        except BaseException as exc:  # reported by stats()["error"]; the thread ends quietly
             self._error = exc
         finally:
             self._close()
@@ -281,12 +288,13 @@ class StubServer:
             now = time.monotonic()
             if not c.lockstep:
                 n = self.pacer.due(now, eng.step_index)
-                eng.unix_time_s = time.time()
-                for k in range(n):
-                    eng.step()
+                if n >= self._batch:
+                    eng.unix_time_s = time.time()
+                    for k in range(n):
+                        eng.step()
+                        if k + 1 < n:
+                            self._poll()
                     self._flush(now)
-                    if k + 1 < n:
-                        self._poll()
             now = time.monotonic()
             if now >= next_beat:
                 eng.heartbeat()
@@ -294,6 +302,6 @@ class StubServer:
                 next_beat = next_beat + period if next_beat + period > now else now + period
             timeout = min(next_beat - now, 0.05)
             if not c.lockstep:
-                timeout = min(timeout, self.pacer.wall_of(eng.step_index + 1) - now)
+                timeout = min(timeout, self.pacer.wall_of(eng.step_index + self._batch) - now)
             if timeout > 0:
                 select.select([sock], [], [], timeout)

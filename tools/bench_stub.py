@@ -98,7 +98,8 @@ def _start_stub(client_port: int, speed: float) -> tuple[subprocess.Popen, int]:
     return proc, port
 
 
-def _scenario(speed: float, intervals_us: dict[int, int], setpoint_hz: float, duration_s: float) -> dict:
+def _scenario(speed: float, intervals_us: dict[int, int], setpoint_hz: float, duration_s: float,
+              settle_s: float = 4.0) -> dict:
     client = _Client()
     proc, _port = _start_stub(client.port, speed)
     try:
@@ -112,7 +113,7 @@ def _scenario(speed: float, intervals_us: dict[int, int], setpoint_hz: float, du
             client.command(511, msg_id, us)
         period = 1.0 / setpoint_hz
         next_sp, setpoints = client.t_boot_s, 0
-        phase_end = {"arm": client.t_boot_s + 0.3, "offboard": client.t_boot_s + 0.6, "settle": client.t_boot_s + 4.0}
+        phase_end = {"arm": client.t_boot_s + 0.3, "offboard": client.t_boot_s + 0.6, "settle": client.t_boot_s + max(settle_s, 0.7)}
         done: set[str] = set()
         wall0 = cpu0 = sim0 = recv0 = None
         wall_end = None
@@ -143,8 +144,9 @@ def _scenario(speed: float, intervals_us: dict[int, int], setpoint_hz: float, du
         client.sock.close()
 
 
-def run(duration_s: float = 5.0, fast_speed: float = 1000.0, scenarios: tuple[str, ...] | None = None) -> dict:
-    """Figures of each scenario (see the module docstring)."""
+def run(duration_s: float = 5.0, fast_speed: float = 1000.0, scenarios: tuple[str, ...] | None = None,
+        settle_s: float = 4.0) -> dict:
+    """Figures of each scenario (see the module docstring); ``settle_s`` of vehicle time before measuring."""
     table = {
         "realtime_default": (1.0, {}, 20.0),
         "realtime_demo": (1.0, DEMO_INTERVALS_US, 100.0),
@@ -152,7 +154,7 @@ def run(duration_s: float = 5.0, fast_speed: float = 1000.0, scenarios: tuple[st
         "fastest_demo": (fast_speed, DEMO_INTERVALS_US, 100.0),
     }
     names = scenarios or tuple(table)
-    return {name: _scenario(*table[name], duration_s=duration_s) for name in names}
+    return {name: _scenario(*table[name], duration_s=duration_s, settle_s=settle_s) for name in names}
 
 
 if __name__ == "__main__":

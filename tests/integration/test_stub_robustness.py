@@ -55,7 +55,7 @@ def test_ten_thousand_random_bad_and_truncated_datagrams_do_not_stop_it():
         assert ack.result == 0
         client.wait("AUTOPILOT_VERSION", after=mark, timeout=1.0)
         stats = stub.stats()
-        assert stub._thread.is_alive() and stub._error is None
+        assert stub._thread.is_alive() and stats["error"] is None
         assert stats["bad_frames"] >= 2000 and stats["rx_datagrams"] > 5000, stats
     finally:
         client.close()

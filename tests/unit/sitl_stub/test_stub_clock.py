@@ -14,10 +14,11 @@ def test_steps_become_due_at_speed_times_wall_time():
     assert p.wall_of(5) == pytest.approx(100.001)
 
 
-def test_falling_behind_slips_instead_of_bursting():
-    p = Pacer(dt_s=0.002, speed=1.0, max_burst=50)
+def test_hiccups_are_caught_up_in_bursts_but_a_long_lag_slips():
+    p = Pacer(dt_s=0.002, speed=10.0, max_burst=50, max_lag_wall_s=0.05)
     p.start(0.0, 0)
-    assert p.due(1.0, 0) == 50 and p.slips == 1  # 500 steps late: run 50, re-anchor
-    assert p.due(1.0, 50) == 0 and p.due(1.004, 50) == 2
+    assert p.due(0.02, 0) == 50 and p.due(0.02, 50) == 50 and p.slips == 0  # 20 ms hiccup: 100 steps, 2 bursts
+    assert p.due(1.0, 100) == 50 and p.slips == 1  # 0.98 s late: run one burst, then re-anchor
+    assert p.due(1.0, 150) == 0 and p.due(1.0004, 150) == 2
     with pytest.raises(ValueError):
         Pacer(0.002, 0.0)
