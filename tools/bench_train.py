@@ -140,6 +140,7 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
     fit_timed(traj, window_s)
     peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # data + our fits, before the naive one
     A, B, Ad = loop_model()
     K_star = discounted_lqr(*tracking_system(A, B, Ad, Q_E * np.eye(6))[:2], _setup()[0], np.eye(3), LAM)[0]
     K = linear_gain(_setup()[3], trainer.actor_weights_)
@@ -150,11 +151,15 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
         "condition": d["condition"], "iterations": trainer.n_iter_, "converged": trainer.converged_,
         "fit_s": fit_s, "per_iteration_s": per_iter, "short_fit_s": short_fit_s,
         "short_per_iteration_s": short_per_iter, "peak_traced_mb": peak_mb,
-        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "max_rss_mb": rss_mb,
         "feedback_gain_error": float(np.linalg.norm(K[:, :6] - K_star[:, :6]) / np.linalg.norm(K_star[:, :6])),
     }
     if naive:
         W_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
+        tracemalloc.start()
+        naive_fit(traj, window_s, 1)
+        out["naive_peak_traced_mb"] = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
         out["naive_fit_s"] = naive_s
         out["ratio"] = naive_s / fit_s
         out["naive_weight_difference"] = float(np.linalg.norm(W_naive - trainer.actor_weights_)
@@ -176,10 +181,12 @@ def main() -> None:
           f"feedback gain error vs discounted ARE {r['feedback_gain_error']:.2e}")
     print(f"time per iteration: {1e3 * r['per_iteration_s']:.2f} ms ({r['samples']} samples), "
           f"{1e3 * r['short_per_iteration_s']:.2f} ms ({r['short_samples']} samples; fit {r['short_fit_s']:.3f} s)")
-    print(f"peak traced memory during a fit: {r['peak_traced_mb']:.1f} MB (process max RSS {r['max_rss_mb']:.0f} MB)")
+    print(f"peak traced memory during a fit: {r['peak_traced_mb']:.1f} MB (process max RSS with the data "
+          f"and all fits so far {r['max_rss_mb']:.0f} MB)")
     if "ratio" in r:
         print(f"straightforward fit (integrals by quadrature every iteration): {r['naive_fit_s']:.3f} s, "
-              f"ratio {r['ratio']:.1f}x (weights agree to {r['naive_weight_difference']:.1e})")
+              f"ratio {r['ratio']:.1f}x (weights agree to {r['naive_weight_difference']:.1e}; its peak traced "
+              f"memory {r['naive_peak_traced_mb']:.0f} MB)")
 
 
 if __name__ == "__main__":

@@ -41,5 +41,7 @@ class SumOfSines:
     def __call__(self, t: ArrayLike) -> FloatArray:
         """Values at times t (N,) -> (N, m)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        arg = t[:, None, None] * self.omega_rad_s[None] + self.phase_rad[None]
-        return np.sum(self.amplitude[None] * np.sin(arg), axis=2)
+        out = np.zeros((len(t), self.amplitude.shape[0]))
+        for j in range(self.amplitude.shape[1]):  # one sine at a time: memory O(N m)
+            out += self.amplitude[:, j] * np.sin(t[:, None] * self.omega_rad_s[:, j] + self.phase_rad[:, j])
+        return out

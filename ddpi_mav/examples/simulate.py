@@ -49,7 +49,7 @@ def zoh_linear(A: FloatArray, B: FloatArray, x0: FloatArray, t: FloatArray, cont
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
-    if np.ptp(h) <= 1e-12 * h[0]:
+    if np.ptp(h) <= 1e-9 * h.mean():  # uniform up to the rounding of the time stamps
         E = np.broadcast_to(expm(M * h[0]), (len(h), n + m, n + m))
     else:
         E = expm_batch(M[None] * h[:, None, None])

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import svd
 
 from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
 from ddpi_mav.learn.basis import PolynomialBasis
@@ -49,6 +50,13 @@ class _Solution:
     scale: FloatArray  # (p,) column norms used for scaling
 
 
+def _svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    try:
+        return svd(A, full_matrices=False, check_finite=False, lapack_driver="gesdd")
+    except np.linalg.LinAlgError:  # divide and conquer rarely fails; the QR-iteration driver does not
+        return svd(A, full_matrices=False, check_finite=False, lapack_driver="gesvd")
+
+
 def _solve(Rm: FloatArray, T: FloatArray, rank_rtol: float) -> _Solution:
     """Column-scaled, truncated-SVD least squares of ``min ||Rm T[:, :p] theta - Rm T[:, p]||``."""
     A = Rm @ T[:, :-1]
@@ -57,7 +65,7 @@ def _solve(Rm: FloatArray, T: FloatArray, rank_rtol: float) -> _Solution:
     zero = norms <= 1e-14 * max(float(norms.max()), 1e-300)
     scale = np.where(zero, 1.0, norms)
     As = np.where(zero, 0.0, A / scale)
-    U, s, Vt = np.linalg.svd(As, full_matrices=False)
+    U, s, Vt = _svd(As)
     rank = int(np.sum(s > rank_rtol * s[0])) if s[0] > 0 else 0
     coef = (U[:, :rank].T @ b) / s[:rank]
     theta = (Vt[:rank].T @ coef) / scale
@@ -122,6 +130,19 @@ class PolicyIterationTrainer:
     rank_rtol : scaled singular values below ``rank_rtol * s_max`` are undetermined (condition limit 1/rank_rtol).
     var_names : names of the state variables for diagnostics (default x1..xn).
     on_iteration : optional ``callback(iteration, weight_change, residual)`` after every iteration.
+
+    Attributes (after fit)
+    ----------------------
+    critic_weights_ : (n_critic,) ``w_V``.
+    actor_weights_ : (n_actor, m) ``W_u``; ``u = actor(X) @ actor_weights_``.
+    n_iter_, converged_, stop_reason_ : iterations run; True on the relative rule (or a plateau
+        below ``sqrt(tol)``); ``"tol" | "plateau" | "max_iter"``.
+    history_ : per iteration ``{"iteration", "weight_change", "residual", "rank", "condition"}`` with
+        ``residual = ||Lambda theta - Upsilon|| / ||Upsilon||``.
+    diagnostics_ : ``windows``, ``unknowns``, ``rank``, ``condition`` (column-scaled, determined
+        directions), ``condition_full``, ``undetermined_terms`` (names like ``"V:e1*xd2"``,
+        ``"u2:xd1"``), ``excitation`` (per input, the fraction not explained by ``W' psi(X)``),
+        ``samples``, ``trajectories``, ``window_samples`` / ``stride_samples`` (per trajectory), ...
     """
 
     def __init__(
