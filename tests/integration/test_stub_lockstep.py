@@ -9,16 +9,14 @@ import pytest
 
 from sitl_stub.params import VehicleParams
 from tests.integration.test_stub_physics import Lockstep
-from tests.integration.test_stub_rawclient import HOVER, RawClient, start_stub
+from tests.integration.test_stub_rawclient import HOVER, connected
 
 pytestmark = pytest.mark.timeout(60)
 
 
 def _flight(seed: int) -> list[tuple]:
-    client = RawClient()
-    stub = start_stub(client, lockstep=True, seed=seed, params=VehicleParams().replace(noise_pos_m=0.01,
-                                                                                       noise_att_rad=0.002))
-    try:
+    noisy = VehicleParams().replace(noise_pos_m=0.01, noise_att_rad=0.002)
+    with connected(lockstep=True, seed=seed, params=noisy) as (client, _stub):
         client.heartbeat()
         for msg_id in (30, 32):
             client.set_interval(msg_id, 100.0)
@@ -32,9 +30,6 @@ def _flight(seed: int) -> list[tuple]:
             elif m.get_type() == "ATTITUDE":
                 rows.append(("ATT", m.time_boot_ms, m.roll, m.pitch, m.yaw))
         return rows
-    finally:
-        client.close()
-        stub.stop()
 
 
 def test_same_seed_same_telemetry_other_seed_other_noise():
@@ -44,9 +39,7 @@ def test_same_seed_same_telemetry_other_seed_other_noise():
 
 
 def test_time_stands_still_without_setpoints_but_heartbeats_continue():
-    client = RawClient()
-    stub = start_stub(client, lockstep=True, lockstep_step_s=0.02)
-    try:
+    with connected(lockstep=True, lockstep_step_s=0.02) as (client, stub):
         client.heartbeat()
         t0, mark = stub.sim_time_s, client.mark()
         time.sleep(2.2)
@@ -59,6 +52,3 @@ def test_time_stands_still_without_setpoints_but_heartbeats_continue():
             time.sleep(0.01)
         time.sleep(0.1)
         assert stub.sim_time_s == pytest.approx(t0 + 10 * 0.02)  # --lockstep-step-s per set-point
-    finally:
-        client.close()
-        stub.stop()

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from tests.integration.test_stub_rawclient import HOVER, OFFBOARD, RawClient, start_stub
+from tests.integration.test_stub_rawclient import HOVER, OFFBOARD, connected
 
 pytestmark = pytest.mark.timeout(60)
 SPEED = 5.0
@@ -23,16 +23,13 @@ def _wait_sim(stub, t_s, timeout=10.0):
 @pytest.fixture
 def hovering():
     """Armed, taken off and settled in HOLD at 2.5 m."""
-    client = RawClient()
-    stub = start_stub(client, speed=SPEED)
-    client.heartbeat()
-    assert client.command(400, 1).result == 0
-    assert client.command(22).result == 0
-    _wait_sim(stub, stub.sim_time_s + 7.0)
-    assert stub.truth().mode == "HOLD" and abs(stub.truth().p_ned_m[2] + 2.5) < 0.1
-    yield client, stub
-    client.close()
-    stub.stop()
+    with connected(speed=SPEED) as (client, stub):
+        client.heartbeat()
+        assert client.command(400, 1).result == 0
+        assert client.command(22).result == 0
+        _wait_sim(stub, stub.sim_time_s + 7.0)
+        assert stub.truth().mode == "HOLD" and abs(stub.truth().p_ned_m[2] + 2.5) < 0.1
+        yield client, stub
 
 
 def test_setpoint_loss_leaves_offboard_within_1_5_s_and_holds_altitude(hovering):

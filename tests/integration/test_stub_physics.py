@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.integration.test_stub_rawclient import RawClient, start_stub
+from tests.integration.test_stub_rawclient import RawClient, connected
 
 pytestmark = pytest.mark.timeout(90)
 G, M, T_MAX, JZ, TAU_Z_MAX = 9.80665, 2.0, 39.2, 10.2e-3, 0.1
@@ -41,20 +41,17 @@ class Lockstep:
 
 @pytest.fixture(scope="module")
 def flight():
-    client = RawClient()
-    stub = start_stub(client, lockstep=True)
-    client.heartbeat()
-    for msg_id in (30, 32):
-        client.set_interval(msg_id, 100.0)
-    drive = Lockstep(client)
-    hover = client.param("MPC_THR_HOVER")
-    idle = lambda: client.attitude_setpoint(hover)  # noqa: E731  proof of life; not applied outside OFFBOARD
-    assert client.command(400, 1).result == 0
-    assert client.command(22).result == 0  # NAV_TAKEOFF to MIS_TAKEOFF_ALT, then HOLD
-    settle = drive.run(9.0, idle)
-    yield client, stub, drive, hover, settle
-    client.close()
-    stub.stop()
+    with connected(lockstep=True) as (client, stub):
+        client.heartbeat()
+        for msg_id in (30, 32):
+            client.set_interval(msg_id, 100.0)
+        drive = Lockstep(client)
+        hover = client.param("MPC_THR_HOVER")
+        idle = lambda: client.attitude_setpoint(hover)  # noqa: E731  proof of life; not applied outside OFFBOARD
+        assert client.command(400, 1).result == 0
+        assert client.command(22).result == 0  # NAV_TAKEOFF to MIS_TAKEOFF_ALT, then HOLD
+        settle = drive.run(9.0, idle)
+        yield client, stub, drive, hover, settle
 
 
 def _slope(t, y):

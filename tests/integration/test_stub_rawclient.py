@@ -6,6 +6,7 @@ The client shares no code with sitl_stub: it frames and parses with pymavlink's 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import select
 import socket
@@ -166,14 +167,23 @@ def start_stub(client: RawClient, **kw) -> StubServer:
     return stub
 
 
+@contextlib.contextmanager
+def connected(mavlink1: bool = False, **stub_kw):
+    """(client, stub) on loopback; both closed on exit."""
+    client = RawClient(mavlink1=mavlink1)
+    stub = start_stub(client, **stub_kw)
+    try:
+        yield client, stub
+    finally:
+        client.close()
+        stub.stop()
+
+
 @pytest.fixture
 def pair():
-    client = RawClient()
-    stub = start_stub(client, speed=5.0)
-    client.heartbeat()
-    yield client, stub
-    client.close()
-    stub.stop()
+    with connected(speed=5.0) as (client, stub):
+        client.heartbeat()
+        yield client, stub
 
 
 def test_heartbeat_identity_and_one_hz_of_wall_time(pair):
@@ -227,9 +237,7 @@ def test_unknown_command_is_unsupported_and_commands_for_others_are_ignored(pair
 
 
 def test_mavlink1_client_is_understood():
-    client = RawClient(mavlink1=True)
-    stub = start_stub(client, speed=5.0)
-    try:
+    with connected(mavlink1=True, speed=5.0) as (client, stub):
         client.heartbeat()
         mark = client.mark()
         ack = client.command(512, 148)
@@ -237,9 +245,6 @@ def test_mavlink1_client_is_understood():
         version = client.wait("AUTOPILOT_VERSION", after=mark, timeout=1.0)
         assert version.capabilities & mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         assert stub.stats()["bad_frames"] == 0
-    finally:
-        client.close()
-        stub.stop()
 
 
 def test_sends_to_gcs_until_heard_then_replies_to_every_peer():

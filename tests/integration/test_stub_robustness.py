@@ -9,7 +9,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.integration.test_stub_rawclient import RawClient, start_stub
+from tests.integration.test_stub_rawclient import RawClient, connected, start_stub
 
 pytestmark = pytest.mark.timeout(60)
 KEY = bytes(range(1, 33))
@@ -22,11 +22,9 @@ def _frame(mav, msg) -> bytes:
 
 
 def test_ten_thousand_random_bad_and_truncated_datagrams_do_not_stop_it():
-    client = RawClient()
-    stub = start_stub(client, speed=5.0)
     rng = random.Random(3)
-    mav = client.mav
-    try:
+    with connected(speed=5.0) as (client, stub):
+        mav = client.mav
         client.heartbeat()
         good = [_frame(mav, mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)),
                 _frame(mav, mav.heartbeat_encode(6, 8, 0, 0, 0)),
@@ -57,15 +55,10 @@ def test_ten_thousand_random_bad_and_truncated_datagrams_do_not_stop_it():
         stats = stub.stats()
         assert stub._thread.is_alive() and stats["error"] is None
         assert stats["bad_frames"] >= 2000 and stats["rx_datagrams"] > 5000, stats
-    finally:
-        client.close()
-        stub.stop()
 
 
 def test_a_truncated_frame_does_not_swallow_the_next_datagram():
-    client = RawClient()
-    stub = start_stub(client, speed=5.0)
-    try:
+    with connected(speed=5.0) as (client, stub):
         client.heartbeat()
         mav = client.mav
         for _ in range(3):
@@ -75,9 +68,6 @@ def test_a_truncated_frame_does_not_swallow_the_next_datagram():
             client.send_bytes(_frame(mav, mav.command_long_encode(1, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)))
             assert client.wait("COMMAND_ACK", lambda m: m.command == 512, after=mark, timeout=1.0).result == 0
         assert not stub.truth().armed  # the truncated arm command was dropped, not completed by the next bytes
-    finally:
-        client.close()
-        stub.stop()
 
 
 def _signed_client(stub_addr) -> RawClient:
