@@ -11,7 +11,7 @@ one of two receivers (each a subprocess writing the same MCAP flight log):
 For each offered rate the receiver's CPU time over the run and the messages it logged are
 measured; the "sustained" figure is the highest offered rate logged with zero loss.
 
-    python tools/bench_record.py [--seconds 3] [--rates 2000 5000 10000 20000]
+    python tools/bench_record.py [--seconds 3] [--rates 2000 5000 10000 20000 30000]
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-IDLE_END_S = 1.0  # a receiver stops after this long without datagrams (once it got some)
+IDLE_END_S = 1.0
+REFERENCE_RATE = 5000.0  # offered msgs/s at which CPU per message is compared  # a receiver stops after this long without datagrams (once it got some)
 
 
 # -- sender -------------------------------------------------------------------------------------
@@ -171,19 +172,23 @@ def trial(receiver: str, rate: float, seconds: float, tmp: Path) -> dict:
             "cpu_fraction": got["cpu_s"] / sent["seconds"], "bad_frames": got["bad_frames"]}
 
 
-def run(seconds: float = 3.0, rates: tuple[float, ...] = (2000, 5000, 10000, 20000),
+def run(seconds: float = 3.0, rates: tuple[float, ...] = (2000, 5000, 10000, 20000, 30000),
         receivers: tuple[str, ...] = ("ddpi", "mavutil"), tmp: str | Path | None = None) -> dict:
     """All trials and the summary figures: sustained zero-loss rate and CPU us/msg per receiver, ratios."""
     import tempfile
 
     tmp_dir = Path(tmp) if tmp else Path(tempfile.mkdtemp(prefix="bench_record_"))
     trials = [trial(r, rate, seconds, tmp_dir) for r in receivers for rate in rates]
+    reference = REFERENCE_RATE if REFERENCE_RATE in rates else min(rates)
     summary: dict[str, dict] = {}
     for r in receivers:
         mine = [t for t in trials if t["receiver"] == r]
         clean = [t["achieved_rate"] for t in mine if t["lost"] == 0]
+        at_ref = next(t for t in mine if t["offered_rate"] == reference)
         summary[r] = {"sustained_zero_loss_msgs_s": max(clean) if clean else 0.0,
-                      "cpu_us_per_msg": min(t["cpu_us_per_msg"] for t in mine)}
+                      "reference_rate": reference, "cpu_us_per_msg": at_ref["cpu_us_per_msg"],
+                      "lost_at_reference": at_ref["lost"],
+                      "cpu_us_per_msg_by_rate": {t["offered_rate"]: t["cpu_us_per_msg"] for t in mine}}
     out: dict = {"seconds": seconds, "trials": trials, "summary": summary}
     if "ddpi" in summary and "mavutil" in summary:
         d, m = summary["ddpi"], summary["mavutil"]
@@ -197,7 +202,7 @@ def _main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--role", nargs="+", help=argparse.SUPPRESS)
     parser.add_argument("--seconds", type=float, default=3.0)
-    parser.add_argument("--rates", type=float, nargs="+", default=[2000, 5000, 10000, 20000])
+    parser.add_argument("--rates", type=float, nargs="+", default=[2000, 5000, 10000, 20000, 30000])
     parser.add_argument("--receivers", nargs="+", default=["ddpi", "mavutil"])
     args = parser.parse_args()
     if args.role:
@@ -216,11 +221,13 @@ def _main() -> None:
               f"logged {t['logged']:>7}/{t['sent']:<7} lost {t['lost']:>5}  {t['cpu_us_per_msg']:6.1f} us/msg "
               f"({100 * t['cpu_fraction']:.0f} % of a core)")
     for r, s in figures["summary"].items():
-        print(f"{r}: sustained zero-loss {s['sustained_zero_loss_msgs_s']:.0f} msgs/s, "
-              f"best {s['cpu_us_per_msg']:.1f} CPU us/msg")
+        print(f"{r}: sustained zero-loss {s['sustained_zero_loss_msgs_s']:.0f} msgs/s; "
+              f"{s['cpu_us_per_msg']:.1f} CPU us/msg at {s['reference_rate']:.0f} msgs/s "
+              f"(lost {s['lost_at_reference']})")
     if "cpu_ratio_mavutil_over_ddpi" in figures:
+        ratio = figures["rate_ratio_ddpi_over_mavutil"]
         print(f"ratio mavutil/ddpi CPU per message: {figures['cpu_ratio_mavutil_over_ddpi']:.2f}; "
-              f"ddpi/mavutil sustained rate: {figures['rate_ratio_ddpi_over_mavutil']}")
+              f"ddpi/mavutil sustained zero-loss rate: {'inf (mavutil lost messages at every rate)' if ratio is None else f'{ratio:.2f}'}")
 
 
 if __name__ == "__main__":

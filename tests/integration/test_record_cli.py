@@ -86,7 +86,7 @@ def test_records_everything_sent_then_sigint_finishes_cleanly(tmp_path):
 
 def test_faulty_sender_keeps_recording(tmp_path):
     port, out = _free_port(), tmp_path / "faulty.mcap"
-    proc = _start_recorder(port, out, "--duration-s", "3")
+    proc = _start_recorder(port, out, "--duration-s", "2")
     with FakeAutopilot(PeerConfig(gcs=("127.0.0.1", port), fault_ratio=0.05,
                                   rates_hz={"ATTITUDE": 250.0, "LOCAL_POSITION_NED": 50.0})) as peer:
         stdout, stderr = proc.communicate(timeout=30)

@@ -94,7 +94,7 @@ def test_vehicle_clock_follows_an_accelerated_vehicle(speed):
         assert sorted(errors)[10] < 0.002 * speed + 0.002, errors
         times = [v.vehicle_time_s() for _ in range(100)]
         assert all(b >= a for a, b in zip(times, times[1:]))
-    run(body, speed=speed, rates_hz={"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 50.0})
+    run(body, speed=speed, rates_hz={"ATTITUDE": 100.0 * speed, "LOCAL_POSITION_NED": 50.0 * speed})
 
 
 def test_wait_telemetry_types_and_timeout():
@@ -141,13 +141,14 @@ def test_mavlink1_autopilot():
     run(body, mavlink1=True)
 
 
-def test_signed_link():
+def test_signed_link_with_a_key_file(tmp_path):
     key = bytes(range(32))
+    (tmp_path / "key.hex").write_text(key.hex())
 
     async def body(v, peer):
         await v.arm()  # our signed command accepted by the signing peer
         assert v.armed and v.loss_stats()["signing"]["good"] > 0
-    run(body, vehicle_kw={"signing_key": key}, signing_key=key)
+    run(body, vehicle_kw={"signing_key": tmp_path / "key.hex"}, signing_key=key)
 
 
 def test_unsigned_telemetry_rejected_when_signing():
