@@ -10,7 +10,9 @@ integrates in the air):
 * ``fastest_demo``: the same load at ``--speed 1000``: the stub runs as fast as it can.
 
 Figures per scenario: stub CPU (% of one core, from /proc), achieved factor (vehicle time / wall time from
-the telemetry time stamps), messages received per wall second, set-points sent.
+the telemetry time stamps), CPU per simulated second and the factor one free core would allow
+(vehicle time / stub CPU time: robust when other processes share the cores), messages received per
+wall second, set-points sent per wall second, final altitude (2 m when the hold worked).
 
     python tools/bench_stub.py [--duration-s 5]
 """
@@ -135,8 +137,10 @@ def _scenario(speed: float, intervals_us: dict[int, int], setpoint_hz: float, du
             if wall_end is not None and time.monotonic() >= wall_end:
                 break
         wall = time.monotonic() - wall0
-        return {"speed": speed, "cpu_percent": round(100 * (_cpu_s(proc.pid) - cpu0) / wall, 1),
-                "factor": round((client.t_boot_s - sim0) / wall, 2), "msgs_per_s": round((client.received - recv0) / wall),
+        cpu, sim = _cpu_s(proc.pid) - cpu0, client.t_boot_s - sim0
+        return {"speed": speed, "cpu_percent": round(100 * cpu / wall, 1), "factor": round(sim / wall, 2),
+                "cpu_ms_per_sim_s": round(1000 * cpu / sim, 1), "one_core_factor": round(sim / cpu, 1),
+                "msgs_per_s": round((client.received - recv0) / wall),
                 "setpoints_per_s": round((setpoints - sp0) / wall), "altitude_m": round(-client.z_m, 2)}
     finally:
         proc.terminate()
