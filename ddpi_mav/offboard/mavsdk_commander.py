@@ -10,11 +10,20 @@ the same for every commander.
 Set-points use ``Offboard.set_attitude`` (roll/pitch/yaw in degrees from the quaternion, which
 MAVSDK turns back into the same quaternion, type_mask 7) and ``Offboard.set_actuator_control``
 (group 0: torques, thrust). MAVSDK also repeats the last set-point at 20 Hz by itself.
+
+Measured limitation of MAVSDK 4.1.0: ``set_attitude`` sends at once on every call, but
+``set_actuator_control`` only stores the value for MAVSDK's own 20 Hz repeat, and each call
+restarts that timer: called at 100 Hz it sends almost nothing (259 calls in 3 s -> 7 messages).
+So an actuator set-point goes through ``set_actuator_control`` (MAVSDK's offboard state: what
+``start()`` needs, and the latest value for its repeats) *and* is sent at once with MAVSDK's
+``MavlinkDirect.send_message`` (SET_ACTUATOR_CONTROL_TARGET, same values), so torque flights
+run at the streamer's rate through MAVSDK too.
 """
 
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import math
 from typing import Any
@@ -22,8 +31,10 @@ from typing import Any
 from mavsdk import log_subscribe
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync
 from mavsdk.plugins.action import ActionError
+from mavsdk.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
 from mavsdk.plugins.offboard import ActuatorControl, ActuatorControlGroup, Attitude, OffboardError
 
 from ddpi_mav import frames
@@ -34,6 +45,10 @@ from ddpi_mav.samples import SetpointSample
 
 _LOG = logging.getLogger(__name__)
 #: message types not handed to MAVSDK (it does not need them to command; they are the bulk of the traffic)
+#: message types MAVSDK emits that are not forwarded to the vehicle. PING: optional (latency statistics only),
+#: and the autopilot's PING reply echoes MAVSDK's own clock in ``time_usec``, which a receiver would
+#: take for the vehicle's boot time (ddpi_mav.link.codec.boot_time_getter does).
+NOT_SENT = frozenset({"PING"})
 NOT_BRIDGED = frozenset({
     "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE_TARGET",
     "ACTUATOR_CONTROL_TARGET", "HIGHRES_IMU", "POSITION_TARGET_LOCAL_NED", "SERVO_OUTPUT_RAW", "ODOMETRY",
@@ -56,6 +71,13 @@ def actuator_control_of(setpoint: SetpointSample) -> ActuatorControl:
     return ActuatorControl([ActuatorControlGroup(setpoint_controls(setpoint))])
 
 
+def actuator_message_of(setpoint: SetpointSample, target_system: int) -> MavlinkMessage:
+    """SET_ACTUATOR_CONTROL_TARGET (group 0) of an actuator set-point, for ``MavlinkDirect.send_message``."""
+    fields = {"time_usec": int(max(setpoint.t_boot_s, 0.0) * 1e6), "group_mlx": 0, "target_system": target_system,
+              "target_component": 1, "controls": setpoint_controls(setpoint)}
+    return MavlinkMessage("SET_ACTUATOR_CONTROL_TARGET", 0, 0, target_system, 1, json.dumps(fields))
+
+
 class MavsdkCommander:
     """Commands through MAVSDK (as a ground station, ids 245/190) bridged onto ``vehicle``'s link."""
 
@@ -67,6 +89,7 @@ class MavsdkCommander:
         self._mavsdk: Mavsdk | None = None
         self._offboard: OffboardAsync | None = None
         self._action: ActionAsync | None = None
+        self._direct: MavlinkDirectAsync | None = None
         self._decoder = MavlinkCodec()
         self._bridging = False
         self.frames_in = 0
@@ -86,6 +109,7 @@ class MavsdkCommander:
         if system is None:
             raise NoHeartbeatError(f"MAVSDK found no autopilot within {self.discovery_timeout_s:g} s")
         self._offboard, self._action = OffboardAsync(system), ActionAsync(system)
+        self._direct = MavlinkDirectAsync(system)
 
     def _to_mavsdk(self, msg: Any, t_recv_ns: int) -> None:
         if not self._bridging or msg.get_type() in NOT_BRIDGED or msg.get_srcSystem() != self.vehicle.sysid:
@@ -99,6 +123,8 @@ class MavsdkCommander:
         if not self._bridging:
             return
         for msg in self._decoder.feed(data):
+            if msg.get_type() in NOT_SENT:
+                continue
             self.frames_out += 1
             self.vehicle.send(msg)
 
@@ -120,7 +146,8 @@ class MavsdkCommander:
                 await self._offboard.set_attitude(attitude_of(setpoint))
             else:
                 await self._offboard.set_actuator_control(actuator_control_of(setpoint))
-        except OffboardError as error:
+                await self._direct.send_message(actuator_message_of(setpoint, self.vehicle.sysid))
+        except (OffboardError, MavlinkDirectError) as error:
             raise CommandError(f"MAVSDK set-point failed: {error.result.name}") from error
 
     async def stop(self, mode: str = "HOLD") -> None:

@@ -110,6 +110,7 @@ class FlightResult:
     tracking_error_m: np.ndarray
     timing: dict
     log_path: str | None = None
+    t_stop_ns: int = 0  # host time the stop reason was decided (before HOLD/LAND was requested)
 
     def rms_error_m(self, last_s: float | None = None) -> float:
         """RMS position error over the tracking phase, or over its last ``last_s`` seconds."""
@@ -145,16 +146,17 @@ async def plan_flight(vehicle: Any, reference: Reference, duration_s: float, con
                       commander: Any = None) -> FlightPlan:
     """Wait for the first state and resolve the reference, climb and geofence against it.
 
-    With a ``commander``, idle set-points go out every 0.1 s while waiting: a lockstep vehicle
-    only advances (and sends telemetry) when set-points arrive; any other vehicle ignores them
-    (disarmed, not in OFFBOARD).
+    With a ``commander``, idle set-points go out every 0.1 s once 0.3 s passed without telemetry:
+    a lockstep vehicle only advances (and sends telemetry) when set-points arrive; any other
+    vehicle ignores them (disarmed, not in OFFBOARD).
     """
-    deadline = time.monotonic() + config.first_state_timeout_wall_s
+    start = time.monotonic()
+    deadline = start + config.first_state_timeout_wall_s
     while vehicle.attitude is None or vehicle.position is None:
         if time.monotonic() > deadline:
             raise FlightError(f"no ATTITUDE and LOCAL_POSITION_NED from the vehicle within "
                               f"{config.first_state_timeout_wall_s:g} s; nothing was armed")
-        if commander is not None:
+        if commander is not None and time.monotonic() - start > 0.3:
             await commander.send_setpoint(idle_setpoint(config.inner))
         await asyncio.sleep(0.1)
     start = tuple(float(x) for x in vehicle.position.p_ned_m)

@@ -36,6 +36,24 @@ from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
 from ddpi_mav.samples import SetpointSample
 
+#: time-stamped streams that show how far the vehicle clock has got (PING, TIMESYNC excluded: they echo
+#: the sender's clock)
+CLOCK_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
+                 "ATTITUDE_TARGET", "ACTUATOR_CONTROL_TARGET", "HIGHRES_IMU")
+
+
+def newest_stream_time(vehicle: Any) -> float:
+    """The newest vehicle boot time (s) carried by the autopilot's telemetry streams (-inf if none)."""
+    newest = -math.inf
+    for name in CLOCK_STREAMS:
+        entry = vehicle.latest(name)
+        if entry is not None:
+            msg = entry[0]
+            t = msg.time_boot_ms * 1e-3 if hasattr(msg, "time_boot_ms") else msg.time_usec * 1e-6
+            newest = max(newest, t)
+    return newest
+
+
 class Streamer:
     """One flight; build it and ``await streamer.run()``. See the module docstring."""
 
@@ -47,6 +65,8 @@ class Streamer:
         self.kind = "attitude" if controller.inner == "autopilot" else "actuator"
         self.stats = LoopStats(1.0 / config.rate_hz)
         self.latency = EchoLatency()
+        self.resends = 0
+        self._last_setpoint: SetpointSample | None = None
         self.phase = "prestream"
         self.engaged = False
         self._hold = Hover(origin_ned_m=plan.start_ned_m, yaw_rad=plan.reference.yaw_rad)
@@ -72,17 +92,18 @@ class Streamer:
         except Exception as exc:  # noqa: BLE001 - stop the vehicle safely, then re-raise
             reason, detail, error = StopReason.ERROR, f"{type(exc).__name__}: {exc}", exc
         finally:
+            detected_ns = time.time_ns()
             self.vehicle.remove_listener(self._on_echo)
             if self._engage_task is not None and not self._engage_task.done():
                 self._engage_task.cancel()
         stop_result = await self._request_stop(reason)
         self._event("stop", stop_reason=reason.name, detail=detail, stop_mode=self.config.stop_mode,
-                    stop_result=stop_result, timing=self.timing())
+                    stop_result=stop_result, t_detected_ns=detected_ns, timing=self.timing())
         if error is not None:
             raise error
         t, e = (np.array(v) for v in zip(*self._errors)) if self._errors else (np.zeros(0), np.zeros(0))
         return FlightResult(reason, detail, self.engaged, self.phase, t, e, self.timing(),
-                            str(getattr(self.log, "path", "")) or None)
+                            str(getattr(self.log, "path", "")) or None, detected_ns)
 
     async def _loop(self) -> tuple[StopReason, str]:
         v, period = self.vehicle, 1.0 / self.config.rate_hz
@@ -97,6 +118,7 @@ class Streamer:
             except TelemetryTimeout:
                 state = self._newer_state()  # late or off-grid telemetry (lockstep): use what is new
                 if state is None:
+                    await self._resend()
                     continue
             self.stats.overruns += schedule.consume(state.t_boot_s)
             stop = self._advance_phase(state.t_boot_s)
@@ -124,8 +146,7 @@ class Streamer:
             return StopReason.USER_ABORT, "abort requested"
         t_state = min(v.attitude.t_boot_s, v.position.t_boot_s)
         tel_age = (time.time_ns() - min(v.attitude.t_recv_ns, v.position.t_recv_ns)) / 1e9
-        newest = v.clock.latest_t_boot_s
-        lag = (newest - t_state) if newest is not None else 0.0
+        lag = max(0.0, newest_stream_time(v) - t_state)
         reason = wd.check(v.heartbeat_age_s(), tel_age, lag, self.latency.latest_s)
         if reason is not None:
             return reason, (f"heartbeat {v.heartbeat_age_s():.2f} s ago, telemetry {tel_age:.2f} s ago, "
@@ -197,6 +218,7 @@ class Streamer:
         torque = tuple(float(x) for x in out.torque) if out.torque is not None else None
         setpoint = SetpointSample(state.t_boot_s, time.time_ns(), self.kind, q, out.thrust, torque)
         await self.commander.send_setpoint(setpoint)
+        self._last_setpoint = setpoint
         self.stats.record(setpoint.t_boot_s, setpoint.t_send_ns)
         self.latency.sent((*q, out.thrust) if q is not None else (*torque, out.thrust), state.t_boot_s)
         self._t_last = state.t_boot_s
@@ -237,6 +259,16 @@ class Streamer:
             (len(window) - 1) / span if span > 0 else math.nan))
         self._progress_next, self._progress_index = now + self.config.progress_period_wall_s, len(self.stats) - 1
 
+    async def _resend(self) -> None:
+        """Repeat the last set-point when no new state came within ``fallback_wall_s``.
+
+        Proof of life for the autopilot, and the step a lockstep vehicle needs to advance if a
+        set-point was lost. Counted in the timing summary, not logged again on /ddpi/setpoint.
+        """
+        if self._last_setpoint is not None:
+            await self.commander.send_setpoint(self._last_setpoint)
+            self.resends += 1
+
     def _on_echo(self, msg: Any, _t_recv_ns: int) -> None:
         name = msg.get_type()
         if name == "ATTITUDE_TARGET" and self.kind == "attitude":
@@ -246,7 +278,7 @@ class Streamer:
 
     def timing(self) -> dict:
         """Loop timing plus the set-point latency seen in the vehicle's echoes."""
-        return {**self.stats.summary(), "latency": self.latency.summary()}
+        return {**self.stats.summary(), "latency": self.latency.summary(), "resends": self.resends}
 
     # -- stopping ----------------------------------------------------------------------------------
     async def _request_stop(self, reason: StopReason) -> str:
