@@ -8,95 +8,19 @@ Mode/arming changes and status texts are queued in ``events`` for the server to 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from enum import Enum
+from dataclasses import dataclass
 
 from sitl_stub import quat
 from sitl_stub.control import AttitudeController, AttitudeGains, PositionController, PositionGains, Vec3
 from sitl_stub.dynamics import REST_STATE, State
+from sitl_stub.modes import (ACCEPTED, LANDED_IN_AIR, LANDED_ON_GROUND, LANDED_TAKEOFF, LANDING,
+                             SEVERITY_CRITICAL, SEVERITY_INFO, TEMPORARILY_REJECTED, Mode)
 from sitl_stub.px4params import ParamTable
+from sitl_stub.setpoints import (ActuatorTarget, Applied, AttitudeTarget, PositionTarget, Target,
+                                 normalise_target)
 
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDING = 1, 2, 3, 4
-SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_INFO = 2, 4, 6
 TAKEOFF_ACCEPT_M = 0.1  # altitude error at which TAKEOFF completes and switches to HOLD
 RTL_ACCEPT_M = 0.5
-
-
-class Mode(Enum):
-    """PX4 (main, sub) modes; ``custom_mode`` = main << 16 | sub << 24."""
-
-    MANUAL = (1, 0)
-    ALTCTL = (2, 0)
-    POSCTL = (3, 0)
-    READY = (4, 1)
-    TAKEOFF = (4, 2)
-    HOLD = (4, 3)
-    MISSION = (4, 4)
-    RTL = (4, 5)
-    LAND = (4, 6)
-    ACRO = (5, 0)
-    OFFBOARD = (6, 0)
-    STABILIZED = (7, 0)
-
-    @property
-    def custom_mode(self) -> int:
-        return self.value[0] << 16 | self.value[1] << 24
-
-    @property
-    def mode_flags(self) -> int:
-        """MAV_MODE_FLAG bits PX4 adds for this mode (besides CUSTOM_MODE_ENABLED and SAFETY_ARMED)."""
-        if self.value[0] in (4, 6):
-            return 4 | 8 | 16  # AUTO | GUIDED | STABILIZE
-        return 64 if self is Mode.ACRO else 64 | 16  # MANUAL_INPUT (| STABILIZE)
-
-    @classmethod
-    def from_px4(cls, main: int, sub: int) -> "Mode | None":
-        """Mode for a DO_SET_MODE main/sub pair (AUTO sub 0 means MISSION; non-AUTO subs ignored)."""
-        if main == 4:
-            sub = sub or 4
-        else:
-            sub = 0
-        return next((m for m in cls if m.value == (main, sub)), None)
-
-
-@dataclass(frozen=True)
-class AttitudeTarget:
-    """SET_ATTITUDE_TARGET: attitude (None = ignored), body rates (NaN = ignored), thrust 0..1 (None = keep)."""
-
-    q_wxyz: quat.Quat | None
-    body_rates_rad_s: Vec3
-    thrust: float | None
-    type_mask: int = 0
-
-
-@dataclass(frozen=True)
-class ActuatorTarget:
-    """SET_ACTUATOR_CONTROL_TARGET group 0: roll, pitch, yaw torque -1..1 and thrust 0..1."""
-
-    controls: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class PositionTarget:
-    """SET_POSITION_TARGET_*: NED position/velocity/acceleration (NaN = ignored), yaw and yaw rate (NaN = ignored)."""
-
-    p_ned_m: Vec3
-    v_ned_m_s: Vec3
-    a_ned_m_s2: Vec3
-    yaw_rad: float = math.nan
-    yaw_rate_rad_s: float = math.nan
-
-
-Target = AttitudeTarget | ActuatorTarget | PositionTarget
-
-
-@dataclass(frozen=True)
-class Applied:
-    """A set-point that took effect at ``t_s`` (start of the physics step), as applied (normalised, clamped)."""
-
-    t_s: float
-    target: Target
 
 
 @dataclass(frozen=True)
@@ -118,22 +42,6 @@ class Actuation:
     rates_sp: Vec3 | None = None
     p_sp: Vec3 | None = None
     applied: Applied | None = None
-
-
-def _clamp(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
-def normalise_target(target: Target, previous_thrust: float) -> Target:
-    """The set-point as the vehicle applies it: unit quaternion, thrust and torques clamped."""
-    if isinstance(target, AttitudeTarget):
-        q = None if target.q_wxyz is None else quat.normalize(target.q_wxyz)
-        thrust = previous_thrust if target.thrust is None else _clamp(target.thrust, 0.0, 1.0)
-        return AttitudeTarget(q, target.body_rates_rad_s, thrust, target.type_mask)
-    if isinstance(target, ActuatorTarget):
-        c = target.controls
-        return ActuatorTarget((_clamp(c[0], -1, 1), _clamp(c[1], -1, 1), _clamp(c[2], -1, 1), _clamp(c[3], 0, 1)))
-    return target
 
 
 @dataclass
@@ -188,6 +96,11 @@ class Autopilot:
         if self.armed and (self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl_landing)):
             return LANDING
         return LANDED_IN_AIR
+
+    @property
+    def active_target(self) -> Target | None:
+        """The offboard set-point last applied (acting while in OFFBOARD)."""
+        return self._active
 
     def offboard_signal_ok(self, t: float) -> bool:
         """Proof of life: a set-point younger than COM_OF_LOSS_T."""

@@ -14,8 +14,9 @@ from typing import Callable, Mapping
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import handlers
-from sitl_stub.autopilot import HEARTBEAT, ActuatorTarget, Actuation, Applied, AttitudeTarget, Autopilot, Mode, \
-    StatusText
+from sitl_stub.autopilot import HEARTBEAT, Actuation, Autopilot, StatusText
+from sitl_stub.modes import Mode
+from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
 from sitl_stub.codec import Codec
 from sitl_stub.dynamics import Quadrotor
 from sitl_stub.params import VehicleParams
@@ -199,7 +200,7 @@ class Engine:
     def _setpoint_streams(self, act: Actuation, t: float) -> None:
         """ATTITUDE_TARGET / ACTUATOR_CONTROL_TARGET: one echo per applied offboard set-point (rate-limited by
         the interval) stamped with its effect time; otherwise periodic from the onboard controllers (armed)."""
-        target = self.autopilot._active if self.autopilot.mode is Mode.OFFBOARD else None
+        target = self.autopilot.active_target if self.autopilot.mode is Mode.OFFBOARD else None
         for msg_id, kind in ((ID_ATTITUDE_TARGET, AttitudeTarget), (ID_ACTUATOR_CONTROL_TARGET, ActuatorTarget)):
             st = self.streams[msg_id]
             if st.interval_s is None:

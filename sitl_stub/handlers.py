@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING, Callable
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import quat
-from sitl_stub.autopilot import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, ActuatorTarget, \
-    AttitudeTarget, Mode, PositionTarget, StatusText
+from sitl_stub.autopilot import StatusText
+from sitl_stub.modes import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, Mode
+from sitl_stub.setpoints import ActuatorTarget, AttitudeTarget, PositionTarget
 from sitl_stub.px4params import decode_wire_value
 
 if TYPE_CHECKING:
@@ -162,6 +163,12 @@ def _masked(values: tuple, mask: int, first_bit: int) -> tuple:
     return tuple(math.nan if mask & (1 << (first_bit + k)) else float(v) for k, v in enumerate(values))
 
 
+def _yawed(v: tuple, psi: float) -> tuple:
+    """A body-frame (yaw only) vector in NED."""
+    c, s = math.cos(psi), math.sin(psi)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
 def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
     mask = m.type_mask
     if not frame_ok:
@@ -178,10 +185,8 @@ def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
     if m.coordinate_frame == mavlink2.MAV_FRAME_BODY_NED:
         x = eng.plant.x
         psi = quat.yaw_of(x[6:10])  # type: ignore[arg-type]
-        c, s = math.cos(psi), math.sin(psi)
-        rot = lambda v: (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])  # noqa: E731
-        pos = tuple(a + b for a, b in zip(x[0:3], rot(pos)))
-        vel, acc = rot(vel), rot(acc)
+        pos = tuple(a + b for a, b in zip(x[0:3], _yawed(pos, psi)))
+        vel, acc = _yawed(vel, psi), _yawed(acc, psi)
     return _accept(eng, PositionTarget(pos, vel, acc, yaw, yaw_rate))  # type: ignore[arg-type]
 
 

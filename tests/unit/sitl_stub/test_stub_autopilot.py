@@ -7,8 +7,9 @@ import math
 import pytest
 
 from sitl_stub import quat
-from sitl_stub.autopilot import (ACCEPTED, HEARTBEAT, TEMPORARILY_REJECTED, ActuatorTarget, AttitudeTarget, Autopilot,
-                                 Mode, PositionTarget, normalise_target)
+from sitl_stub.autopilot import HEARTBEAT, Autopilot
+from sitl_stub.modes import ACCEPTED, TEMPORARILY_REJECTED, Mode
+from sitl_stub.setpoints import ActuatorTarget, AttitudeTarget, PositionTarget, normalise_target
 from sitl_stub.dynamics import Quadrotor
 from sitl_stub.params import VehicleParams
 from sitl_stub.px4params import ParamTable, default_params
