@@ -70,6 +70,19 @@ def test_a_truncated_frame_does_not_swallow_the_next_datagram():
         assert not stub.truth().armed  # the truncated arm command was dropped, not completed by the next bytes
 
 
+def test_loss_drops_that_fraction_of_outgoing_datagrams():
+    with connected(speed=5.0, loss=0.5, seed=1) as (client, stub):
+        client.heartbeat()
+        client.wait("ATTITUDE", timeout=3)
+        t0, mark = stub.sim_time_s, client.mark()
+        while stub.sim_time_s < t0 + 4.0:
+            time.sleep(0.01)
+        got = len(client.since(mark, "ATTITUDE"))
+        s = stub.stats()
+    assert 0.4 < s["tx_dropped"] / (s["tx_dropped"] + s["tx_datagrams"]) < 0.6, s
+    assert 0.3 * 400 < got < 0.7 * 400  # ATTITUDE at 100 Hz for 4 s of vehicle time, half of it lost
+
+
 def _signed_client(stub_addr) -> RawClient:
     c = RawClient(stub_addr=stub_addr)
     s = c.mav.signing
