@@ -44,6 +44,9 @@ async def _scenario(port: int, stub: StubServer) -> dict:
         out["position"] = await _first(telemetry.subscribe_position())
         out["ned"] = await _first(telemetry.subscribe_position_velocity_ned())
         out["attitude"] = await _first(telemetry.subscribe_attitude_euler())
+        out["health_all_ok"] = await _first(_until(telemetry.subscribe_health_all_ok(), True), 5.0)
+        out["armable"] = (await _first(telemetry.subscribe_health())).is_armable
+        out["takeoff_alt_m"] = await action.get_takeoff_altitude()
         await action.arm()
         out["armed"] = await _first(telemetry.subscribe_armed())
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.51))
@@ -77,6 +80,8 @@ def test_mavsdk_connects_arms_holds_offboard_for_5_s_and_stops_to_hold():
         stub.stop()
     assert abs(out["position"].latitude_deg - 47.397742) < 1e-5 and out["position"].relative_altitude_m == 0
     assert out["ned"].position.down_m == 0.0 and out["attitude"].roll_deg == 0.0
+    assert out["health_all_ok"] is True and out["armable"] is True  # SYS_STATUS bits + HOME_POSITION answered
+    assert out["takeoff_alt_m"] == 2.5  # PARAM_REQUEST_READ MIS_TAKEOFF_ALT
     assert out["armed"] is True
     assert len(out["modes"]) >= 4 and all(m == FlightMode.OFFBOARD for m in out["modes"][1:]), out["modes"]
     assert out["active"] is True  # MAVSDK's heartbeat watchdog never stopped the stream
