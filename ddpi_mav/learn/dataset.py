@@ -1,0 +1,345 @@
+"""Flight logs -> aligned per-loop :class:`~ddpi_mav.learn.Trajectory` segments on the vehicle clock.
+
+Two layers: :func:`flight_data` turns a read :class:`~ddpi_mav.flightlog.FlightLog` into a
+:class:`FlightData` of plain arrays (everything on the vehicle clock, the applied inputs taken
+from the autopilot's set-point echoes); :func:`position_trajectories` and
+:func:`attitude_trajectories` cut it into the segments a loop may learn from and build the
+augmented states and realised inputs (:mod:`ddpi_mav.quad.loops`). Only the tracking phase in
+OFFBOARD is used: a window never spans a telemetry gap, a mode change or two logs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicHermiteSpline
+
+from ddpi_mav import frames
+from ddpi_mav.errors import DataError, LogFormatError
+from ddpi_mav.flightlog import FlightLog
+from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.link.px4_modes import decode_custom_mode
+from ddpi_mav.quad import loops
+
+FloatArray = NDArray[np.float64]
+#: MAV_TYPE of the multicopters whose loops these are (quad, hexa, octo, tri, dodeca)
+MULTICOPTER_TYPES = {2: "quadrotor", 13: "hexarotor", 14: "octorotor", 15: "tricopter", 29: "dodecarotor"}
+MAV_AUTOPILOT_INVALID = 8
+#: a telemetry interval longer than this many median intervals splits a segment
+GAP_FACTOR = 3.0
+#: segments shorter than this are dropped (s)
+MIN_SEGMENT_S = 1.0
+TRACK_PHASE = "track"
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """An applied (piecewise-constant) input: ``values[j]`` acts from ``t_s[j]`` on; ``source`` says how known."""
+
+    t_s: FloatArray
+    values: FloatArray
+    source: str  # "echo" (the autopilot's echo of the applied set-point) or "setpoint" (send time)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+
+@dataclass(frozen=True)
+class FlightData:
+    """What the loops need from one log, as arrays on the vehicle clock (s).
+
+    ``segments``: (t_start, t_end) intervals in OFFBOARD and in the tracking phase. ``thrust`` and
+    ``torque`` are the applied inputs (``torque`` None when the log has none: autopilot inner mode).
+    """
+
+    source: str
+    digest: str
+    vehicle_type: str
+    t_att_s: FloatArray
+    euler_rad: FloatArray
+    omega_frd_rad_s: FloatArray
+    t_pos_s: FloatArray
+    p_ned_m: FloatArray
+    v_ned_m_s: FloatArray
+    thrust: Inputs
+    torque: Inputs | None
+    t_ref_s: FloatArray
+    ref_p_ned_m: FloatArray
+    ref_v_ned_m_s: FloatArray
+    ref_a_ned_m_s2: FloatArray
+    ref_euler_rad: FloatArray
+    ref_euler_rate_rad_s: FloatArray
+    segments: tuple[tuple[float, float], ...]
+    inner: str | None = None
+    behaviour: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def describe(self) -> dict[str, Any]:
+        """Summary for the laws file (``logs`` entries)."""
+        return {"path": self.source, "sha256": self.digest, "vehicle_type": self.vehicle_type, "inner": self.inner,
+                "segments_s": [[round(a, 6), round(b, 6)] for a, b in self.segments],
+                "tracked_s": round(sum(b - a for a, b in self.segments), 3),
+                "thrust_source": self.thrust.source, "torque_source": None if self.torque is None else self.torque.source,
+                "notes": list(self.notes)}
+
+
+# -- log -> FlightData ----------------------------------------------------------------------------------
+def flight_data(log: FlightLog, allow_truncated: bool = False) -> FlightData:
+    """Extract a :class:`FlightData`; LogFormatError for a truncated log, another vehicle type or missing topics."""
+    name = str(log.path)
+    if log.truncated and not allow_truncated:
+        raise LogFormatError(f"{name}: the log is truncated ({log.dropped_bytes} bytes after the last complete "
+                             "record; the recording did not finish); refusing to train on it")
+    vtype = _vehicle_type(log)
+    att, pos = log.topic("/vehicle/attitude"), log.topic("/vehicle/local_position")
+    t_att, t_pos = _times(att, name), _times(pos, name)
+    meta = log.metadata.get("ddpi", {})
+    thrust, torque, notes = _applied_inputs(log)
+    ref = log.topic("/ddpi/reference")
+    t_ref = _times(ref, name)
+    segments = _segments(log, t_att, t_ref, ref)
+    return FlightData(
+        source=name, digest=log.digest, vehicle_type=vtype,
+        t_att_s=t_att, euler_rad=_stack(att, ("roll", "pitch", "yaw")),
+        omega_frd_rad_s=_stack(att, ("rollspeed", "pitchspeed", "yawspeed")),
+        t_pos_s=t_pos, p_ned_m=_stack(pos, ("x", "y", "z")), v_ned_m_s=_stack(pos, ("vx", "vy", "vz")),
+        thrust=thrust, torque=torque, t_ref_s=t_ref,
+        ref_p_ned_m=_vector(ref, "p_ned_m", 3), ref_v_ned_m_s=_vector(ref, "v_ned_m_s", 3),
+        ref_a_ned_m_s2=_vector(ref, "a_ned_m_s2", 3), ref_euler_rad=_vector(ref, "euler_d_rad", 3),
+        ref_euler_rate_rad_s=_vector(ref, "euler_rate_d_rad_s", 3), segments=segments,
+        inner=_json(meta.get("inner")).get("mode"), behaviour=_json(meta.get("behaviour")), notes=tuple(notes),
+    )
+
+
+def _json(text: str | None) -> dict:
+    try:
+        value = json.loads(text) if text else {}
+    except json.JSONDecodeError:
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def _vehicle_type(log: FlightLog) -> str:
+    hb = log.topic("/vehicle/heartbeat")
+    autopilot = np.asarray(hb["autopilot"], float)
+    types = np.asarray(hb["type"], float)[autopilot != MAV_AUTOPILOT_INVALID]
+    if types.size == 0:
+        raise LogFormatError(f"{log.path}: no autopilot heartbeat in the log; cannot tell the vehicle type")
+    kinds = {int(t) for t in types}
+    bad = sorted(k for k in kinds if k not in MULTICOPTER_TYPES)
+    if bad:
+        raise LogFormatError(f"{log.path}: the log is from a vehicle of MAV_TYPE {bad[0]}, not a multicopter "
+                             f"(the position/attitude loops are those of a quadrotor, MAV_TYPE 2)")
+    return MULTICOPTER_TYPES[min(kinds)]
+
+
+def _times(td: Any, name: str) -> FloatArray:
+    t = np.asarray(td["t_boot_s"], float)
+    if len(t) < 2 or not np.all(np.isfinite(t)):
+        raise LogFormatError(f"{name}: topic {td.name} has {len(t)} samples or samples without vehicle time")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise LogFormatError(f"{name}: vehicle time of {td.name} does not increase at sample {k} "
+                             f"({t[k - 1]:.6f} then {t[k]:.6f} s)")
+    return t
+
+
+def _stack(td: Any, names: tuple[str, ...]) -> FloatArray:
+    return np.stack([np.asarray(td[n], float) for n in names], axis=-1)
+
+
+def _vector(td: Any, name: str, n: int) -> FloatArray:
+    if name not in td:
+        return np.full((len(td), n), np.nan)
+    a = np.asarray(td[name], float)
+    return a.reshape(len(td), -1)[:, :n]
+
+
+def _applied_inputs(log: FlightLog) -> tuple[Inputs, Inputs | None, list[str]]:
+    """Thrust (and torques) as applied: the echoes where the autopilot sent them, else the set-points."""
+    notes: list[str] = []
+    sp = log.topics.get("/ddpi/setpoint")
+    kinds = set(sp["kind"]) if sp is not None and len(sp) else set()
+    if "actuator" in kinds:
+        echo = log.topics.get("/vehicle/actuator_control_target")
+        if echo is not None and len(echo) >= 2:
+            c = np.asarray(echo["controls"], float)
+            t = np.asarray(echo["t_boot_s"], float)
+            return Inputs(t, c[:, 3:4], "echo"), Inputs(t, c[:, 0:3], "echo"), notes
+        notes.append("no ACTUATOR_CONTROL_TARGET echo: inputs placed at their set-point times")
+        k = sp["kind"] == "actuator"
+        t = np.asarray(sp["t_boot_s"], float)[k]
+        return (Inputs(t, np.asarray(sp["thrust"], float)[k, None], "setpoint"),
+                Inputs(t, np.asarray(sp["torque"], float)[k], "setpoint"), notes)
+    echo = log.topics.get("/vehicle/attitude_target")
+    if echo is not None and len(echo) >= 2:
+        return Inputs(np.asarray(echo["t_boot_s"], float), np.asarray(echo["thrust"], float)[:, None], "echo"), None, notes
+    if sp is None or len(sp) < 2:
+        raise LogFormatError(f"{log.path}: no set-points in the log (/ddpi/setpoint and the autopilot echoes are missing)")
+    notes.append("no ATTITUDE_TARGET echo: thrust placed at its set-point times")
+    return Inputs(np.asarray(sp["t_boot_s"], float), np.asarray(sp["thrust"], float)[:, None], "setpoint"), None, notes
+
+
+def _segments(log: FlightLog, t_att: FloatArray, t_ref: FloatArray, ref: Any) -> tuple[tuple[float, float], ...]:
+    """Tracking-phase intervals in OFFBOARD, split at telemetry gaps and mode changes."""
+    phase = np.asarray(ref["phase"], object) if "phase" in ref else np.full(len(t_ref), TRACK_PHASE, object)
+    runs = _runs(t_ref, phase == TRACK_PHASE)
+    offboard = _offboard_intervals(log, t_att)
+    gaps = _gap_splits(t_att)
+    out = []
+    for a, b in runs:
+        for c, d in offboard:
+            lo, hi = max(a, c), min(b, d)
+            if hi <= lo:
+                continue
+            cuts = [lo] + [g for g in gaps if lo < g < hi] + [hi]
+            out += [(x, y) for x, y in zip(cuts[:-1], cuts[1:]) if y - x >= MIN_SEGMENT_S]
+    return tuple(out)
+
+
+def _runs(t: FloatArray, mask: NDArray[np.bool_]) -> list[tuple[float, float]]:
+    """(first, last) times of each run of True in ``mask``."""
+    out, start = [], None
+    for k, m in enumerate(mask):
+        if m and start is None:
+            start = k
+        if not m and start is not None:
+            out.append((float(t[start]), float(t[k - 1])))
+            start = None
+    if start is not None:
+        out.append((float(t[start]), float(t[-1])))
+    return out
+
+
+def _offboard_intervals(log: FlightLog, t_att: FloatArray) -> list[tuple[float, float]]:
+    """OFFBOARD intervals on the vehicle clock from the autopilot heartbeats (host times mapped).
+
+    Heartbeats carry no vehicle time: their receive times are mapped through the ATTITUDE
+    (host receive time, vehicle time) pairs. An interval runs from the first to the last
+    heartbeat showing OFFBOARD (conservative at the end: the change happened after it),
+    extended at the start back to the streamer's ``offboard`` event when there is one.
+    """
+    hb = log.topic("/vehicle/heartbeat")
+    keep = np.asarray(hb["autopilot"], float) != MAV_AUTOPILOT_INVALID
+    att = log.topic("/vehicle/attitude")
+    t_hb = np.interp(hb.log_time_ns[keep].astype(float), att.log_time_ns.astype(float), t_att)
+    modes = np.array([decode_custom_mode(int(m)) == "OFFBOARD" for m in np.asarray(hb["custom_mode"], float)[keep]])
+    runs = _runs(t_hb, modes)
+    events = log.topics.get("/ddpi/event")
+    if events is None or not runs:
+        return runs
+    t_ev = np.asarray(events["t_boot_s"], float)
+    kind = np.asarray(events["event"], object)
+    on = t_ev[(kind == "offboard") & np.isfinite(t_ev)]
+    stops = [(float(t), r) for t, k, r in zip(t_ev, kind, events["stop_reason"]) if k == "stop" and np.isfinite(t)]
+    out = []
+    for a, b in runs:
+        before = on[(on <= a) & (on > a - 10.0)]
+        a = float(before.max()) if before.size else a
+        later = t_hb[(t_hb > b) & ~modes]
+        next_other = float(later.min()) if later.size else np.inf
+        for t_stop, reason in stops:  # the streamer stopped it: OFFBOARD lasted until its stop request
+            if b < t_stop <= next_other and reason != "OFFBOARD_LEFT":
+                b = t_stop
+        out.append((a, b))
+    return out
+
+
+def _gap_splits(t: FloatArray) -> list[float]:
+    dt = np.diff(t)
+    limit = GAP_FACTOR * float(np.median(dt))
+    return [float(x) for x in 0.5 * (t[:-1] + t[1:])[dt > limit]]
+
+
+# -- FlightData -> trajectories ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PositionPiece:
+    """One segment of position-loop data before the thrust gain is known (see :func:`position_pieces`)."""
+
+    t_s: FloatArray
+    x_p: FloatArray  # (N, 6)
+    x_pd: FloatArray  # (N, 6)
+    thrust_axis: FloatArray  # (N-1, 3) mean of thrust * body z over each interval
+
+    def v_ned_m_s(self) -> FloatArray:
+        return self.x_p[:, 1::2]
+
+
+def _window(t: FloatArray, a: float, b: float) -> NDArray[np.bool_]:
+    return (t >= a - 1e-9) & (t <= b + 1e-9)
+
+
+def _hermite(t_knots: FloatArray, y: FloatArray, dy: FloatArray, t: FloatArray) -> FloatArray:
+    return CubicHermiteSpline(t_knots, y, dy, axis=0)(t)
+
+
+def _reference_at(data: FlightData, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Reference position and velocity at times ``t`` (cubic Hermite through the logged p, v, a)."""
+    k = _window(data.t_ref_s, t[0] - 0.5, t[-1] + 0.5)
+    tk = data.t_ref_s[k]
+    p, v, a = data.ref_p_ned_m[k], data.ref_v_ned_m_s[k], data.ref_a_ned_m_s2[k]
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        raise LogFormatError(f"{data.source}: /ddpi/reference lacks p_ned_m / v_ned_m_s in the tracking phase")
+    if not np.all(np.isfinite(a)):
+        return np.stack([np.interp(t, tk, p[:, j]) for j in range(3)], -1), np.stack([np.interp(t, tk, v[:, j]) for j in range(3)], -1)
+    return _hermite(tk, p, v, t), _hermite(tk, v, a, t)
+
+
+def _on_grid(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
+    if t_src.shape == t.shape and np.array_equal(t_src, t):
+        return values
+    return np.stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])], -1)
+
+
+def _segment_masks(data: FlightData, t: FloatArray, inputs: Inputs) -> list[NDArray[np.bool_]]:
+    """Sample masks of ``t`` per segment, from the first applied input on (at least 3 samples)."""
+    masks = [_window(t, max(a, float(inputs.t_s[0])), b) for a, b in data.segments]
+    return [k for k in masks if k.sum() >= 3]
+
+
+def position_pieces(data: FlightData) -> list[PositionPiece]:
+    """Position-loop segments: states, reference and the mean thrust along the measured body z axis."""
+    out = []
+    for k in _segment_masks(data, data.t_pos_s, data.thrust):
+        t = data.t_pos_s[k]
+        euler = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), t)
+        b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
+        tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
+        p_d, v_d = _reference_at(data, t)
+        out.append(PositionPiece(t, loops.position_state(data.p_ned_m[k], data.v_ned_m_s[k]),
+                                 loops.position_state(p_d, v_d), tb))
+    return out
+
+
+def position_trajectories(pieces: list[PositionPiece], gain: loops.ThrustGain) -> list[Trajectory]:
+    """Position-loop trajectories ``X = [x_p - x_pd, x_pd]``, ``u`` = realised ``u_p`` (m/s^2)."""
+    return [Trajectory(p.t_s, loops.augmented(p.x_p, p.x_pd), loops.realised_accel(p.thrust_axis, gain.accel_per_thrust_m_s2))
+            for p in pieces]
+
+
+def attitude_trajectories(data: FlightData) -> list[Trajectory]:
+    """Attitude-loop trajectories ``X = [x_a - x_ad, x_ad]`` (angle errors wrapped), ``u`` = applied torques.
+
+    DataError when the log has no torque inputs (flown with the autopilot's attitude controller).
+    """
+    if data.torque is None:
+        raise DataError(f"{data.source}: no torque inputs (flown with --inner {data.inner or 'autopilot'}: the "
+                        "autopilot's attitude controller acted, not ours); the attitude loop needs an --inner torque log")
+    out = []
+    ref_euler = np.unwrap(data.ref_euler_rad, axis=0)
+    for k in _segment_masks(data, data.t_att_s, data.torque):
+        t = data.t_att_s[k]
+        kr = _window(data.t_ref_s, t[0] - 0.5, t[-1] + 0.5)
+        if not np.all(np.isfinite(ref_euler[kr])) or not np.all(np.isfinite(data.ref_euler_rate_rad_s[kr])):
+            raise LogFormatError(f"{data.source}: /ddpi/reference lacks euler_d_rad / euler_rate_d_rad_s")
+        e_d = _on_grid(data.t_ref_s[kr], ref_euler[kr], t)
+        r_d = _on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
+        x = loops.attitude_state_from_body_rates(data.euler_rad[k], data.omega_frd_rad_s[k])
+        x_d = loops.attitude_state(frames.wrap_pi(e_d), r_d)
+        u = loops.hold_means(t, data.torque.t_s, data.torque.values)
+        out.append(Trajectory(t, loops.augmented(x, x_d, loops.ANGLE_INDICES), u))
+    return out
