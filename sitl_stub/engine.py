@@ -15,12 +15,12 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import handlers
 from sitl_stub.autopilot import HEARTBEAT, Actuation, Autopilot, StatusText
-from sitl_stub.modes import Mode
-from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
 from sitl_stub.codec import Codec
 from sitl_stub.dynamics import Quadrotor
+from sitl_stub.modes import Mode
 from sitl_stub.params import VehicleParams
 from sitl_stub.px4params import ParamTable, default_params
+from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
 from sitl_stub.telemetry import STREAMS, Home, Observation, Sensors, Status, ms, us
 
 ID_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET
