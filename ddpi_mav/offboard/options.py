@@ -13,8 +13,8 @@ import signal
 import sys
 from typing import Any
 
-from ddpi_mav.errors import FlightError
-from ddpi_mav.link.url import DEFAULT_URL
+from ddpi_mav.errors import ConfigError, FlightError
+from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.offboard.control import INNER_MODES
 from ddpi_mav.offboard.flight import COMMANDERS, fly
 from ddpi_mav.offboard.safety import Geofence, Limits, StopReason, Watchdog
@@ -72,6 +72,15 @@ def floats(n: int):
     return parse
 
 
+def connection_url(text: str) -> str:
+    """A MAVLink URL as ``ddpi_mav.link.url.parse_url`` accepts it (a bad one is a usage error)."""
+    try:
+        parse_url(text)
+    except ConfigError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
 def _number(text: str) -> float:
     try:
         value = float(text)
@@ -93,7 +102,8 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
     """Connection, trajectory, streaming and safety flags (usage errors become one line)."""
     one_line_usage_errors(parser)
     g = parser.add_argument_group("vehicle and log")
-    g.add_argument("--connect", default=DEFAULT_URL, metavar="URL", help=f"MAVLink URL (default {DEFAULT_URL})")
+    g.add_argument("--connect", type=connection_url, default=DEFAULT_URL, metavar="URL",
+                   help=f"MAVLink URL, udpin://HOST:PORT or udpout://HOST:PORT (default {DEFAULT_URL})")
     g.add_argument("-o", "--output", required=True, metavar="FILE.mcap", help="flight log to write")
     g.add_argument("--commander", choices=COMMANDERS, default="mavlink", help="command channel (default mavlink)")
     g.add_argument("--heartbeat-timeout-s", type=positive, default=10.0, help="wait for the autopilot (s)")

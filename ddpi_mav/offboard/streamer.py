@@ -239,12 +239,13 @@ class Streamer:
             "u_p_cmd_ned_m_s2": out.u_p_cmd_ned_m_s2, "u_p_ned_m_s2": out.u_p_ned_m_s2, "saturated": out.saturated,
             "t_attitude_s": self.vehicle.attitude.t_boot_s, "t_position_s": self.vehicle.position.t_boot_s,
         }, now)
-        if t_track is not None:
+        exploration = self.controller.exploration
+        if t_track is not None and exploration.position is not None:
             log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "position", "value": out.excitation_position,
                                                 "t_explore_s": t_track}, now)
-            if out.excitation_attitude is not None:
-                log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "attitude",
-                                                    "value": out.excitation_attitude, "t_explore_s": t_track}, now)
+        if t_track is not None and exploration.attitude is not None and out.excitation_attitude is not None:
+            log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "attitude",
+                                                "value": out.excitation_attitude, "t_explore_s": t_track}, now)
 
     def _report(self, t_track: float | None) -> None:
         now = time.monotonic()

@@ -73,3 +73,56 @@ def test_make_exploration_uses_independent_seeds_and_can_be_off():
     assert off.describe() == {"position": None, "attitude": None}
     with pytest.raises(ConfigError, match="band"):
         bh.SumOfSines(0.1, 3, band_rad_s=(5.0, 1.0))
+
+
+def pd_equivalent_laws(kp=4.0, kd=4.0, w=0.5, att_kp=(1.5, 1.5, 2.5), att_kd=(0.2, 0.2, 0.8), hover=0.5):
+    """Linear laws on X = [x - x_d, x_d] equal to the PD (with the spiral's feed-forward a_d = -w^2 p_d)."""
+    from ddpi_mav.learn import PolynomialBasis
+    from ddpi_mav.learn.laws import ControlLaw, ControlLaws
+
+    actor, critic = PolynomialBasis(12, (1,)), PolynomialBasis(12, (2,))
+    w_pos, w_att = np.zeros((12, 3)), np.zeros((12, 3))
+    for i in range(3):
+        w_pos[2 * i, i], w_pos[2 * i + 1, i] = -kp, -kd
+        w_att[2 * i, i], w_att[2 * i + 1, i] = -att_kp[i], -att_kd[i]
+    for i in range(2):  # horizontal feed-forward of a spiral/circle centred on the origin
+        w_pos[6 + 2 * i, i] = -w**2
+
+    def law(loop, weights, hover_thrust):
+        return ControlLaw(loop=loop, state_names=tuple(f"x{k}" for k in range(12)), state_units=("-",) * 12,
+                          input_names=("u0", "u1", "u2"), input_units=("-",) * 3,
+                          actor_exponents=actor.exponents.copy(), actor_weights=weights,
+                          critic_exponents=critic.exponents.copy(), critic_weights=np.zeros(critic.n_features),
+                          Q_e=100 * np.eye(6), R=np.eye(3), discount=0.01, hover_thrust=hover_thrust)
+
+    return ControlLaws(position=law("position", w_pos, hover), attitude=law("attitude", w_att, None))
+
+
+def test_learned_policy_with_pd_equivalent_laws_equals_the_pd():
+    laws = pd_equivalent_laws(hover=0.47)
+    learned = bh.LearnedPolicy(laws)
+    pd = bh.BehaviourPolicy(hover_thrust=0.47)
+    assert isinstance(learned, bh.Policy) and learned.hover_thrust == 0.47
+    rng = np.random.default_rng(4)
+    spiral = ref.Spiral(origin_ned_m=(0.0, 0.0, -3.0))
+    for t in rng.uniform(0, 30, size=20):
+        r = spiral(t)
+        x_p = r.x_d() + rng.normal(scale=0.3, size=6)
+        np.testing.assert_allclose(learned.position_input(x_p, r.x_d(), r.a_ned_m_s2),
+                                   pd.position_input(x_p, r.x_d(), r.a_ned_m_s2), atol=1e-12)
+        x_ad = rng.normal(scale=0.2, size=6)
+        x_a = x_ad + rng.normal(scale=0.05, size=6)
+        np.testing.assert_allclose(learned.attitude_input(x_a, x_ad), pd.attitude_input(x_a, x_ad), atol=1e-12)
+    assert learned.describe()["kind"] == "learned"
+
+
+def test_learned_policy_falls_back_to_the_pd_for_a_missing_loop():
+    from ddpi_mav.learn.laws import ControlLaws
+
+    laws = pd_equivalent_laws(kp=9.0)
+    only_position = ControlLaws(position=laws.position, attitude=None)
+    fallback = bh.BehaviourPolicy(attitude=bh.AttitudePD(kp=(3.0, 3.0, 3.0)))
+    learned = bh.LearnedPolicy(only_position, fallback=fallback)
+    x_a, x_ad = np.full(6, 0.1), np.zeros(6)
+    np.testing.assert_allclose(learned.attitude_input(x_a, x_ad), fallback.attitude_input(x_a, x_ad))
+    assert learned.describe()["attitude"] is None
