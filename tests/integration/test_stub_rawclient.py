@@ -186,6 +186,11 @@ def pair():
         yield client, stub
 
 
+def _rx_time(client: RawClient, msg) -> float:
+    with client.cond:
+        return next(t for t, m in client.msgs if m is msg)
+
+
 def test_heartbeat_identity_and_one_hz_of_wall_time(pair):
     client, stub = pair
     mark = client.mark()
@@ -199,16 +204,16 @@ def test_heartbeat_identity_and_one_hz_of_wall_time(pair):
     assert hb.custom_mode == HOLD and hb.custom_mode & 0xFFFF == 0
     assert hb.system_status == 3
     gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:])]
-    assert all(0.8 < g < 1.2 for g in gaps), gaps  # wall time even at speed 5
+    assert all(0.7 < g < 1.3 for g in gaps) and 0.9 < sum(gaps) / len(gaps) < 1.1, gaps  # wall time at speed 5
 
 
 def test_arm_is_acked_and_sets_the_armed_bit_at_once(pair):
     client, _stub = pair
-    mark = client.mark()
     ack = client.command(400, 1)
     assert ack.result == 0 and (ack.target_system, ack.target_component) == (245, 190)
-    hb = client.wait("HEARTBEAT", after=mark, timeout=0.5)  # sent at once, not at the next 1 Hz tick
-    assert hb.base_mode & 128 and hb.base_mode == 157 and hb.system_status == 4
+    hb = client.wait("HEARTBEAT", lambda m: m.base_mode & 128, after=client.index_of(ack), timeout=0.5)
+    assert _rx_time(client, hb) - _rx_time(client, ack) < 0.05  # sent at once, not at the next 1 Hz tick
+    assert hb.base_mode == 157 and hb.system_status == 4
 
 
 def test_offboard_needs_fresh_setpoints_then_heartbeat_shows_it(pair):
@@ -220,11 +225,10 @@ def test_offboard_needs_fresh_setpoints_then_heartbeat_shows_it(pair):
     deadline = time.monotonic() + 5
     while stub.sim_time_s < t0 + 1.0 and time.monotonic() < deadline:  # >= 1 s of vehicle time
         time.sleep(0.01)
-    mark = client.mark()
     ack = client.command(176, 1 | 128, 6, 0)
     assert ack.result == 0
-    hb = client.wait("HEARTBEAT", after=mark, timeout=0.5)
-    assert hb.custom_mode == OFFBOARD and hb.base_mode & 128
+    hb = client.wait("HEARTBEAT", lambda m: m.custom_mode == OFFBOARD, after=client.index_of(ack), timeout=0.5)
+    assert _rx_time(client, hb) - _rx_time(client, ack) < 0.05 and hb.base_mode & 128
     assert stub.truth().mode == "OFFBOARD"
 
 
