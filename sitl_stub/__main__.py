@@ -27,7 +27,7 @@ from sitl_stub.server import StubConfig, StubServer
 from sitl_stub.telemetry import Home
 
 SERVER_KEYS = {"bind", "gcs", "speed", "lockstep", "lockstep_step_s", "seed", "loss", "physics_rate_hz",
-               "signing_key_file", "home"}
+               "signing_key_file", "home", "min_wake_s"}
 
 
 def host_port(text: str) -> tuple[str, int]:
@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     time_mode.add_argument("--lockstep", action="store_true", default=None,
                            help="simulated time advances only when a set-point arrives")
     p.add_argument("--lockstep-step-s", type=_positive, help="simulated time per set-point in lockstep (default 0.01)")
+    p.add_argument("--min-wake-s", type=float, help="accelerated time: run physics in batches of at least this "
+                   "much wall time (default 0.001; 0 = wake for every step, more CPU)")
     p.add_argument("--seed", type=int, help="seed of sensor noise and simulated loss (default 0)")
     p.add_argument("--loss", type=_fraction, help="fraction of outgoing datagrams dropped (default 0)")
     p.add_argument("--physics-rate-hz", type=float, choices=(500.0, 1000.0), help="physics rate (default 500)")
@@ -107,7 +109,7 @@ def config_from_args(args: argparse.Namespace) -> StubConfig:
                 kw[key] = server[key] if isinstance(server[key], tuple) else host_port(server[key])
     except argparse.ArgumentTypeError as exc:
         raise ConfigError(str(exc)) from exc
-    for key in ("speed", "lockstep_step_s", "loss", "physics_rate_hz"):
+    for key in ("speed", "lockstep_step_s", "loss", "physics_rate_hz", "min_wake_s"):
         if key in server:
             kw[key] = float(server[key])
     if "seed" in server:
