@@ -42,13 +42,17 @@ def run(args: argparse.Namespace) -> int:
     flight = result.metrics["flight"]
     pos = flight.get("position_m")
     if pos:
-        print(f"{flight['label']}: RMS position error after {args.settle_s:g} s {pos['rms_norm']:.4f} m, "
-              f"max {pos['max_norm']:.4f} m")
+        print(f"{flight['label']}: RMS position error after {args.settle_s:g} s {_mm(pos['rms_norm'])}, "
+              f"max {_mm(pos['max_norm'])}")
     base = result.metrics.get("baseline")
     if base and base.get("position_m"):
-        print(f"{base['label']}: RMS position error after {args.settle_s:g} s {base['position_m']['rms_norm']:.4f} m, "
-              f"max {base['position_m']['max_norm']:.4f} m")
+        print(f"{base['label']}: RMS position error after {args.settle_s:g} s {_mm(base['position_m']['rms_norm'])}, "
+              f"max {_mm(base['position_m']['max_norm'])}")
     for note in flight.get("notes", []):
         print(f"note: {note}")
     print(f"report: {result.report_md} ({len(result.figures)} figures, metrics in {result.metrics_json.name})")
     return 0
+
+
+def _mm(value_m: float | None) -> str:
+    return "n/a" if value_m is None else f"{value_m * 1e3:.3g} mm"

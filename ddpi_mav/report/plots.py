@@ -29,6 +29,13 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return Path(path)
 
 
+def length_unit(values: np.ndarray) -> tuple[str, float]:
+    """A readable unit for lengths of this size: ``("mm", 1e3)``, ``("cm", 1e2)`` or ``("m", 1.0)``."""
+    v = np.abs(np.asarray(values, float))
+    peak = float(np.nanmax(v)) if v.size and np.isfinite(v).any() else 1.0
+    return ("mm", 1e3) if peak < 0.02 else ("cm", 1e2) if peak < 1.0 else ("m", 1.0)
+
+
 def _settle(ax, settle_s: float) -> None:
     ax.axvspan(0.0, settle_s, color="0.9", zorder=0)
     ax.grid(True, alpha=0.4)
@@ -46,7 +53,7 @@ def plot_axis_errors(t_s: np.ndarray, error: np.ndarray, path: str | Path, title
         ax.axhline(0.0, color="0.5", lw=0.6)
         label = f"{name} [{unit}]"
         if stats is not None and stats.samples:
-            label += f"\nRMS {stats.rms[k] * scale:.3g}"
+            label += f"\nRMS {stats.rms[k] * scale:.3g} {unit}"
         ax.set_ylabel(label)
     norm = np.linalg.norm(e, axis=1)
     _settle(rows[3], settle_s)
@@ -116,20 +123,23 @@ def plot_comparison(series: tuple[TrackingSeries, TrackingSeries], stats: tuple[
     fig = Figure(figsize=(9.0, 7.0), layout="constrained")
     top, bottom = fig.subplots(2, 1, height_ratios=(1.2, 1.0))
     _settle(top, settle_s)
-    for s, label, colour in zip(series, labels, (_FLIGHT, _BASELINE)):
-        top.plot(s.t_s, np.linalg.norm(s.e_pos_ned_m, axis=1), color=colour, lw=1.0, label=label)
+    norms = [np.linalg.norm(s.e_pos_ned_m, axis=1) for s in series]
+    after = np.concatenate([n[s.t_s >= settle_s] for n, s in zip(norms, series)])
+    unit, scale = length_unit(after if after.size else np.concatenate(norms))
+    for s, norm, label, colour in zip(series, norms, labels, (_FLIGHT, _BASELINE)):
+        top.plot(s.t_s, norm * scale, color=colour, lw=1.0, label=label)
     top.set_yscale("log")
-    top.set_ylabel("position error norm [m]")
+    top.set_ylabel(f"position error norm [{unit}]")
     top.set_xlabel("time since tracking start [s] (vehicle clock)")
     top.legend()
     names = [*(f"RMS {a}" for a in POSITION_AXES), "RMS norm", "max norm"]
     x = np.arange(len(names))
     for k, (st, label, colour) in enumerate(zip(stats, labels, (_FLIGHT, _BASELINE))):
-        values = [*st.rms, st.rms_norm, st.max_norm]
+        values = np.array([*st.rms, st.rms_norm, st.max_norm]) * scale
         bars = bottom.bar(x + (k - 0.5) * 0.38, values, 0.38, color=colour, label=label)
-        bottom.bar_label(bars, labels=[_short(v) for v in values], fontsize=7)
+        bottom.bar_label(bars, labels=[f"{v:.3g}" if np.isfinite(v) else "n/a" for v in values], fontsize=7)
     bottom.set_xticks(x, names)
-    bottom.set_ylabel(f"error after {settle_s:g} s [m]")
+    bottom.set_ylabel(f"error after {settle_s:g} s [{unit}]")
     bottom.legend()
     bottom.grid(True, axis="y", alpha=0.4)
     fig.suptitle(title)
@@ -159,7 +169,3 @@ def plot_telemetry(t_s: np.ndarray, p_ned_m: np.ndarray | None, t_att_s: np.ndar
 
 def _num(value: object) -> float:
     return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
-
-
-def _short(v: float) -> str:
-    return "n/a" if not math.isfinite(v) else (f"{v * 100:.2f} cm" if v < 1 else f"{v:.2f} m")

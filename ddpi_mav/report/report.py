@@ -140,8 +140,9 @@ def _figures(main: _Flight, base: _Flight | None, laws: Any, out: Path, settle_s
     s = main.series
     if s is not None:
         m = main.metrics
+        unit, scale = plots.length_unit(s.e_pos_ned_m[s.t_s >= settle_s] if np.any(s.t_s >= settle_s) else s.e_pos_ned_m)
         add("position_error.png", f"Position tracking error per axis (NED), {main.label}: {name}",
-            lambda p, t: plots.plot_axis_errors(s.t_s, s.e_pos_ned_m, p, t, POSITION_AXES, "m",
+            lambda p, t: plots.plot_axis_errors(s.t_s, s.e_pos_ned_m, p, t, POSITION_AXES, unit, scale,
                                                 settle_s=settle_s, stats=m.position_m))
         if s.e_att_rad is not None:
             add("attitude_error.png", f"Attitude tracking error per axis (Euler), {main.label}: {name}",
@@ -221,14 +222,15 @@ def _metrics_table(flights: list[_Flight], comp: dict | None) -> list[str]:
     pos = [f.metrics.position_m for f in flights]
     att = [f.metrics.attitude_rad for f in flights]
     tim = [f.metrics.timing for f in flights]
-    row("RMS position error (norm) [m]", [_fmt(p.rms_norm if p else None) for p in pos], (comp or {}).get("rms_ratio"))
-    row("max position error (norm) [m]", [_fmt(p.max_norm if p else None) for p in pos], (comp or {}).get("max_ratio"))
+    mm = "{:.3g}"
+    row("RMS position error (norm) [mm]", [_fmt(p.rms_norm * 1e3 if p else None, mm) for p in pos], (comp or {}).get("rms_ratio"))
+    row("max position error (norm) [mm]", [_fmt(p.max_norm * 1e3 if p else None, mm) for p in pos], (comp or {}).get("max_ratio"))
     for k, axis in enumerate(POSITION_AXES):
-        row(f"RMS {axis} error [m]", [_fmt(p.rms[k] if p else None) for p in pos])
+        row(f"RMS {axis} error [mm]", [_fmt(p.rms[k] * 1e3 if p else None, mm) for p in pos])
     for k, axis in enumerate(POSITION_AXES):
-        row(f"max {axis} error [m]", [_fmt(p.max_abs[k] if p else None) for p in pos])
+        row(f"max {axis} error [mm]", [_fmt(p.max_abs[k] * 1e3 if p else None, mm) for p in pos])
     for k, axis in enumerate(ATTITUDE_AXES):
-        row(f"RMS {axis} error [deg]", [_fmt(a.rms[k] * DEG if a else None, "{:.3f}") for a in att])
+        row(f"RMS {axis} error [deg]", [_fmt(a.rms[k] * DEG if a else None, mm) for a in att])
     row("samples after settle", [str(p.samples) if p else "n/a" for p in pos])
     row("set-point rate, vehicle clock [Hz]", [_fmt(t["rate_vehicle_hz"] if t else None, "{:.2f}") for t in tim])
     row("set-point period p99, vehicle clock [ms]", [_fmt(t["period_vehicle"]["p99_ms"] if t else None, "{:.2f}") for t in tim])

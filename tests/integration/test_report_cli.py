@@ -39,7 +39,7 @@ def test_full_report_with_baseline_and_laws(logs, tmp_path, capsys):
     assert metrics["comparison"]["rms_ratio"] == pytest.approx(6.0, rel=1e-3)  # the PD error is 6x the learned
     assert metrics["laws"]["position"]["iterations"] == 4 and metrics["laws"]["attitude"]["iterations"] == 8
     md = (out / "report.md").read_text()
-    assert "| RMS position error (norm) [m] |" in md and "6.0x" in md
+    assert "| RMS position error (norm) [mm] |" in md and "6.0x" in md
     for png in pngs:
         assert f"]({png})" in md
 
