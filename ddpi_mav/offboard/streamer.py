@@ -30,7 +30,10 @@ from ddpi_mav.errors import DdpiError, LinkError
 from ddpi_mav.flightlog import schema as topics
 from ddpi_mav.link.vehicle import TelemetryTimeout
 from ddpi_mav.offboard.control import CascadeController, StepOutput, VehicleState
-from ddpi_mav.offboard.plan import FlightPlan, FlightResult, Progress, StreamConfig
+from ddpi_mav.offboard.plan import (  # noqa: F401 - re-exported: StreamConfig & co. lived here first
+    DEFAULT_TELEMETRY_RATES_HZ, FlightPlan, FlightResult, Progress, StreamConfig, plan_flight, request_telemetry,
+    telemetry_requests,
+)
 from ddpi_mav.offboard.safety import StopReason, check_mode
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
@@ -285,7 +288,7 @@ class Streamer:
     async def _request_stop(self, reason: StopReason) -> str:
         """Ask for HOLD/LAND (bounded); the outcome as text (never raises)."""
         if reason is StopReason.LINK_LOST:
-            timeout = min(1.0, self.config.stop_timeout_wall_s)
+            timeout = min(0.5, self.config.stop_timeout_wall_s)  # one try: the link is most likely gone
         else:
             timeout = self.config.stop_timeout_wall_s
         try:

@@ -81,7 +81,8 @@ def test_reference_and_excitation_topics_and_metadata(collected):
     assert json.loads(meta["inner"])["mode"] == inner
     behaviour = json.loads(meta["behaviour"])
     assert behaviour["policy"]["kind"] == "pd" and behaviour["exploration"]["position"]["count"] == 20
-    assert 0 < json.loads(meta["loops"])["position"]["hover_thrust"] < 1
+    # no --hover-thrust given: the PD used the vehicle's MPC_THR_HOVER (the stub's true 0.500339)
+    assert json.loads(meta["loops"])["position"]["hover_thrust"] == pytest.approx(0.500339, abs=1e-6)
 
 
 def test_mode_went_offboard_and_tracking_error_is_small(collected):

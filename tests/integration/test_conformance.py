@@ -1,6 +1,6 @@
 """One offboard scenario flown through every commander (our MAVLink link, MAVSDK 4.x) against the stub.
 
-Scenario: stream set-points before OFFBOARD, arm, start OFFBOARD, climb 1 m, hover 2 s, stop (HOLD).
+Scenario: stream set-points before OFFBOARD, arm, start OFFBOARD, climb 1 m, hover 1 s, stop (HOLD).
 The stub's echoes (ATTITUDE_TARGET / ACTUATOR_CONTROL_TARGET: one per applied set-point) prove the
 set-points took effect in OFFBOARD; a fresh peer then sees the vehicle in HOLD. MAVSDK flies it with
 ``set_attitude`` and ``set_actuator_control`` (+ MavlinkDirect, see mavsdk_commander.py).
@@ -31,11 +31,11 @@ def test_commander_conformance(commander, inner, tmp_path):
     with StubProcess(port, lockstep=True) as stub:
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", BehaviourPolicy(hover_thrust=0.5), Hover(origin_ned_m=(0.0, 0.0, -1.0)),
-            2.0, str(out), config=StreamConfig(inner=inner), commander=commander, heartbeat_timeout_s=5.0), 40))
+            1.0, str(out), config=StreamConfig(inner=inner), commander=commander, heartbeat_timeout_s=5.0), 40))
         after = asyncio.run(observe_vehicle(stub.port, seconds=0.5, lockstep=True))
 
     assert result.stop_reason is StopReason.DURATION_ELAPSED, result.detail
-    assert result.engaged and result.tracking_s == pytest.approx(2.0, abs=0.05)
+    assert result.engaged and result.tracking_s == pytest.approx(1.0, abs=0.05)
     assert result.rms_error_m() < 0.05
     log = read_flight_log(out)
     assert log.metadata["ddpi"]["commander"] == commander

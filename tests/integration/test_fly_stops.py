@@ -6,6 +6,8 @@ from __future__ import annotations
 import asyncio
 import os
 import signal
+import subprocess
+import sys
 import time
 
 from pymavlink import mavutil  # an independent peer, as a ground station would be
@@ -13,10 +15,10 @@ from pymavlink import mavutil  # an independent peer, as a ground station would 
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.offboard.flight import fly
 from ddpi_mav.offboard.plan import StreamConfig
-from ddpi_mav.offboard.safety import StopReason
+from ddpi_mav.offboard.safety import Geofence, StopReason
 from ddpi_mav.quad.behaviour import BehaviourPolicy
 from ddpi_mav.quad.reference import Spiral
-from test_fly_support import StubProcess, free_udp_port
+from test_fly_support import ENV, ROOT, StubProcess, free_udp_port
 
 CONFIG = StreamConfig(progress_period_wall_s=0.02)
 
@@ -70,3 +72,68 @@ def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
     assert 0 < (result.t_stop_ns - sent_ns) / 1e9 < 1.5  # the next heartbeat shows it
     events = read_flight_log(out).topic("/ddpi/event")
     assert events["stop_reason"][-1] == "OFFBOARD_LEFT"
+
+
+def test_telemetry_stopped_by_another_client_is_stale_state(tmp_path):
+    port, out = free_udp_port(), tmp_path / "stale.mcap"
+    with StubProcess(port, lockstep=True) as stub:
+        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{stub.port}", source_system=255, source_component=190,
+                                         dialect="common")
+
+        def stop_attitude():  # SET_MESSAGE_INTERVAL(ATTITUDE, -1): the stream is switched off, heartbeats go on
+            gcs.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, -1, 0, 0, 0, 0, 0)
+
+        try:
+            result, _ = asyncio.run(fly_and_interfere(port, out, stop_attitude))
+        finally:
+            gcs.close()
+    assert result.stop_reason is StopReason.STALE_STATE, result.detail
+    assert read_flight_log(out).topic("/ddpi/event")["stop_reason"][-1] == "STALE_STATE"
+
+
+def test_leaving_the_geofence_box_stops_the_flight(tmp_path):
+    out = tmp_path / "fence.mcap"
+    config = StreamConfig(geofence=Geofence((-3.0, -3.0, -1.5), (3.0, 3.0, 1.0)))
+    port = free_udp_port()
+    with StubProcess(port, lockstep=True):
+        result = asyncio.run(asyncio.wait_for(fly(
+            f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 30.0, str(out),
+            config=config, heartbeat_timeout_s=5.0), 40))
+    assert result.stop_reason is StopReason.GEOFENCE, result.detail
+    pos = read_flight_log(out).topic("/vehicle/local_position")
+    assert pos["z"].min() > -1.8  # stopped soon after crossing d = -1.5 m (the spiral climbs at 0.8 m/s)
+
+
+def test_offboard_refused_by_the_vehicle_is_offboard_rejected(tmp_path):
+    """COM_OF_LOSS_T = 0: no set-point stream is ever fresh enough, the stub refuses OFFBOARD."""
+    port, out = free_udp_port(), tmp_path / "refused.mcap"
+    with StubProcess(port, "--param", "COM_OF_LOSS_T=0", lockstep=True):
+        result = asyncio.run(asyncio.wait_for(fly(
+            f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 5.0, str(out),
+            config=CONFIG, heartbeat_timeout_s=5.0), 40))
+    assert result.stop_reason is StopReason.OFFBOARD_REJECTED, result.detail
+    assert "TEMPORARILY_REJECTED" in result.detail and not result.engaged
+    events = read_flight_log(out).topic("/ddpi/event")
+    assert "offboard" not in list(events["event"]) and events["stop_reason"][-1] == "OFFBOARD_REJECTED"
+
+
+def test_ctrl_c_is_user_abort_and_the_log_is_complete(tmp_path):
+    port, out = free_udp_port(), tmp_path / "abort.mcap"
+    with StubProcess(port, lockstep=True):
+        proc = subprocess.Popen([sys.executable, "-m", "ddpi_mav.cli", "collect", "--connect", f"udpin://127.0.0.1:{port}",
+                                 "--duration-s", "60", "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=ENV, cwd=ROOT)
+        try:
+            deadline = time.monotonic() + 30
+            for line in proc.stderr:  # progress lines; interrupt once tracking
+                if "[    track]" in line or time.monotonic() > deadline:
+                    break
+            proc.send_signal(signal.SIGINT)
+            stdout, stderr = proc.communicate(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 1
+    assert "stop: USER_ABORT" in stdout and "USER_ABORT" in stderr
+    log = read_flight_log(out)
+    assert not log.truncated and log.topic("/ddpi/event")["stop_reason"][-1] == "USER_ABORT"
