@@ -126,5 +126,6 @@ def test_speed_10_runs_vehicle_time_at_least_8x_wall_time_while_streaming():
         factor = (last.time_boot_ms / 1000 - t0_sim) / (time.monotonic() - t0_wall)
     finally:
         _stop(proc)
+    print(f"\n--speed 10: vehicle time {factor:.2f} x wall time, {count} ATTITUDE in 2 s of wall time")
     assert factor >= 8.0, factor
     assert count >= 0.8 * 250 * 8 * 2  # ATTITUDE at 250 Hz of vehicle time kept flowing

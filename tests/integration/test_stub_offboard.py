@@ -52,6 +52,8 @@ def test_setpoint_loss_leaves_offboard_within_1_5_s_and_holds_altitude(hovering)
     _wait_sim(stub, t_switch + 5.2)
     after = [m for m in client.since(mark, "LOCAL_POSITION_NED") if t_switch <= m.time_boot_ms / 1000 <= t_switch + 5]
     z = np.array([m.z for m in after])
+    print(f"\nleft OFFBOARD {t_switch - t_last_sp:.3f} s after the last set-point took effect; "
+          f"altitude within {np.max(np.abs(z - z[0])) * 100:.1f} cm over the next 5 s")
     assert len(z) > 200 and np.max(np.abs(z - z[0])) < 0.5, np.max(np.abs(z - z[0]))
     assert not stub.truth().landed
 

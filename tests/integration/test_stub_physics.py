@@ -70,16 +70,20 @@ def test_hover_thrust_holds_altitude_then_thrust_and_free_fall_match_closed_form
     drive.run(STEP_S, lambda: client.attitude_setpoint(hover))  # latest set-point: level, hover thrust
     assert client.command(176, 1 | 128, 6, 0).result == 0
     held = drive.run(10.0, lambda: client.attitude_setpoint(hover))
+    print(f"\nhover at MPC_THR_HOVER={hover:.7f}: altitude range {np.ptp(held['z']) * 100:.2f} cm over 10 s")
     assert np.ptp(held["z"]) < 0.05, np.ptp(held["z"])  # within 5 cm over 10 s
 
     thrust = 0.6
     climb = drive.run(1.0, lambda: client.attitude_setpoint(thrust))
     a_d = _slope(climb["t"][5:], climb["vz"][5:])
     expected = G - thrust * T_MAX / M  # NED: (m g - T) / m, i.e. (T - m g) / m upwards
+    print(f"thrust {thrust}: a_down {a_d:.6f} m/s^2 vs (m g - T)/m {expected:.6f} (rel {a_d / expected - 1:.1e})")
     assert a_d == pytest.approx(expected, rel=0.02), (a_d, expected)
 
     fall = drive.run(0.4, lambda: client.attitude_setpoint(0.0))
-    assert _slope(fall["t"][3:], fall["vz"][3:]) == pytest.approx(G, rel=0.01)
+    g_measured = _slope(fall["t"][3:], fall["vz"][3:])
+    print(f"free fall: {g_measured:.6f} m/s^2 vs g {G} (rel {g_measured / G - 1:.1e})")
+    assert g_measured == pytest.approx(G, rel=0.01)
     assert client.command(176, 1 | 128, 4, 3).result == 0  # back to HOLD
     drive.run(5.0, lambda: client.attitude_setpoint(hover))
     assert stub.truth().mode == "HOLD" and not stub.truth().landed
@@ -92,6 +96,7 @@ def test_pure_yaw_torque_gives_tau_over_jz(flight):
     assert client.command(176, 1 | 128, 6, 0).result == 0
     spin = drive.run(0.3, lambda: client.actuator_setpoint(0.0, 0.0, u_yaw, hover))
     psi_dd = _slope(spin["t"][2:], spin["yawspeed"][2:])
+    print(f"yaw torque: psi_dd {psi_dd:.6f} rad/s^2 vs tau_z/J_z {u_yaw * TAU_Z_MAX / JZ:.6f}")
     assert psi_dd == pytest.approx(u_yaw * TAU_Z_MAX / JZ, rel=0.02), psi_dd
     assert np.max(np.abs(spin["roll"])) < 0.01 and np.max(np.abs(spin["pitch"])) < 0.01
     assert client.command(176, 1 | 128, 4, 3).result == 0
