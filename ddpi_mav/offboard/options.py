@@ -212,14 +212,28 @@ async def _run(args: argparse.Namespace, policy_for: Any, exploration: Explorati
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGINT, abort.set)
     config = config_from_args(args)
-    vehicle = await Vehicle.connect(args.connect, heartbeat_timeout_s=args.heartbeat_timeout_s,
-                                    link_loss_s=config.watchdog.link_loss_s)
+    vehicle = await _unless_aborted(abort, Vehicle.connect(args.connect, heartbeat_timeout_s=args.heartbeat_timeout_s,
+                                                           link_loss_s=config.watchdog.link_loss_s))
     async with vehicle:
         policy: Policy = policy_for(await read_param(vehicle, "MPC_THR_HOVER"))
         return await fly_vehicle(vehicle, policy, reference_from_args(args), args.duration_s, args.output,
                                  config=config, exploration=exploration, commander=args.commander, abort=abort,
                                  progress=None if args.quiet else print_progress, metadata=metadata,
                                  url=args.connect)
+
+
+async def _unless_aborted(abort: asyncio.Event, coro: Any) -> Any:
+    """Await ``coro`` unless Ctrl-C comes first (then FlightError: nothing was armed)."""
+    task, stop = asyncio.ensure_future(coro), asyncio.ensure_future(abort.wait())
+    try:
+        done, _ = await asyncio.wait({task, stop}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        stop.cancel()
+    if task not in done:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        raise FlightError("interrupted while connecting; nothing was armed")
+    return task.result()
 
 
 __all__ = ["add_flight_arguments", "add_pd_arguments", "run_flight", "fly"]
