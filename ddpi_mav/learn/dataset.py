@@ -196,8 +196,10 @@ def _segments(log: FlightLog, t_att: FloatArray, t_ref: FloatArray, ref: Any) ->
             lo, hi = max(a, c), min(b, d)
             if hi <= lo:
                 continue
-            cuts = [lo] + [g for g in gaps if lo < g < hi] + [hi]
-            out += [(x, y) for x, y in zip(cuts[:-1], cuts[1:]) if y - x >= MIN_SEGMENT_S]
+            inside = [(g0, g1) for g0, g1 in gaps if g1 > lo and g0 < hi]
+            starts = [lo] + [g1 for _, g1 in inside]
+            ends = [g0 for g0, _ in inside] + [hi]
+            out += [(x, y) for x, y in zip(starts, ends) if y - x >= MIN_SEGMENT_S]
     return tuple(out)
 
 
@@ -249,10 +251,11 @@ def _offboard_intervals(log: FlightLog, t_att: FloatArray) -> list[tuple[float, 
     return out
 
 
-def _gap_splits(t: FloatArray) -> list[float]:
+def _gap_splits(t: FloatArray) -> list[tuple[float, float]]:
+    """(last sample before, first sample after) of every telemetry gap."""
     dt = np.diff(t)
-    limit = GAP_FACTOR * float(np.median(dt))
-    return [float(x) for x in 0.5 * (t[:-1] + t[1:])[dt > limit]]
+    big = np.flatnonzero(dt > GAP_FACTOR * float(np.median(dt)))
+    return [(float(t[k]), float(t[k + 1])) for k in big]
 
 
 # -- FlightData -> trajectories ---------------------------------------------------------------------------
