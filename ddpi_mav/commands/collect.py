@@ -10,10 +10,13 @@ from ddpi_mav.quad.behaviour import make_exploration
 HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along a reference, offboard, "
         "and log telemetry, set-points, reference and excitation to an MCAP file for `ddpi-mav train`.")
 
-#: Exploration defaults, measured on the stub (lockstep, 20 s spiral, seeds 0 and 3): 20 sines of
-#: 0.35 m/s^2 in 0.5..10 rad/s = 1.1 m/s^2 RMS per axis (16x the seed's 0.07) keep the RMS position
-#: error over the last 10 s at 0.14-0.16 m (both inner modes) with < 1 % of steps saturated; a 20 rad/s
-#: band makes the torque PD saturate, 0.6 m/s^2 reaches the tilt limit. 0.02 on the torques (0.063 RMS).
+#: Exploration defaults, measured on the stub (lockstep, 20 s spiral, seeds 0-2, PD without
+#: feed-forward): 20 sines of 0.35 m/s^2 in 0.5..10 rad/s = 1.1 m/s^2 RMS per axis (16x the seed's
+#: 0.07) keep the RMS position error over the last 10 s at 0.18-0.20 m in both inner modes (the PD
+#: alone lags the spiral by 0.12 m) with < 1 % of steps saturated; a 20 rad/s band makes the torque
+#: PD saturate, 0.6 m/s^2 reaches the tilt limit. 0.02 on the torques (0.063 RMS). From a 60 s
+#: torque collect, `ddpi-mav train` converges on both loops (position rank 60/60, cond 4.5e2;
+#: attitude rank 33/33, cond 24).
 EXPLORE_POS_AMP_M_S2 = 0.35
 EXPLORE_ATT_AMP = 0.02
 EXPLORE_COUNT = 20

@@ -146,6 +146,8 @@ def add_pd_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--hover-thrust", type=unit_interval, default=None,
                    help="normalised hover thrust (default: the vehicle's MPC_THR_HOVER, else 0.5)")
     g.add_argument("--pos-gains", type=floats(2), default=(4.0, 4.0), metavar="KP,KD", help="1/s^2, 1/s")
+    g.add_argument("--pd-feedforward", action="store_true",
+                   help="add the reference acceleration to the position PD (off: the seed's PD)")
     g.add_argument("--att-kp", type=floats(3), default=AttitudePD().kp, metavar="R,P,Y", help="torque per rad")
     g.add_argument("--att-kd", type=floats(3), default=AttitudePD().kd, metavar="R,P,Y", help="torque per rad/s")
 
@@ -176,7 +178,8 @@ def config_from_args(args: argparse.Namespace) -> StreamConfig:
 
 def pd_policy_from_args(args: argparse.Namespace, hover_thrust: float) -> BehaviourPolicy:
     kp, kd = args.pos_gains
-    return BehaviourPolicy(PositionPD(kp, kd), AttitudePD(tuple(args.att_kp), tuple(args.att_kd)), hover_thrust)
+    return BehaviourPolicy(PositionPD(kp, kd, args.pd_feedforward), AttitudePD(tuple(args.att_kp), tuple(args.att_kd)),
+                           hover_thrust)
 
 
 def print_progress(p: Progress) -> None:

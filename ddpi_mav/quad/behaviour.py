@@ -58,14 +58,21 @@ def _axis_errors(x: FloatArray, x_d: FloatArray, wrap: bool) -> tuple[FloatArray
 
 @dataclass(frozen=True)
 class PositionPD:
-    """``u_p = a_d + kp (p_d - p) + kd (v_d - v)`` per NED axis; gains in 1/s^2 and 1/s."""
+    """``u_p = kp (p_d - p) + kd (v_d - v) [+ a_d]`` per NED axis; gains in 1/s^2 and 1/s.
+
+    Like the seed's behaviour policy there is no reference feed-forward unless ``feedforward``
+    (then ``a_d`` is added and a noise-free vehicle tracks the spiral almost exactly, which makes a
+    poor baseline). Poles -2, -2 by default: slow enough for either inner loop.
+    """
 
     kp_1_s2: float = 4.0
     kd_1_s: float = 4.0
+    feedforward: bool = False
 
     def __call__(self, x_p: FloatArray, x_pd: FloatArray, a_d: FloatArray) -> FloatArray:
         e_p, e_v = _axis_errors(x_p, x_pd, wrap=False)
-        return np.asarray(a_d, float) + self.kp_1_s2 * e_p + self.kd_1_s * e_v
+        u = self.kp_1_s2 * e_p + self.kd_1_s * e_v
+        return u + np.asarray(a_d, float) if self.feedforward else u
 
 
 @dataclass(frozen=True)
@@ -108,7 +115,8 @@ class BehaviourPolicy:
         return {
             "kind": "pd",
             "hover_thrust": self.hover_thrust,
-            "position": {"kp_1_s2": self.position.kp_1_s2, "kd_1_s": self.position.kd_1_s},
+            "position": {"kp_1_s2": self.position.kp_1_s2, "kd_1_s": self.position.kd_1_s,
+                         "feedforward": self.position.feedforward},
             "attitude": {"kp": list(self.attitude.kp), "kd": list(self.attitude.kd)},
         }
 

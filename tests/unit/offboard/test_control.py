@@ -25,7 +25,8 @@ def test_hover_at_the_reference_gives_level_hover_thrust():
 def test_autopilot_mode_closed_loop_with_an_ideal_attitude_tracker():
     """True plant: pdd = g e3 - k thrust R(q_sent) e3 (attitude realised at once); converges to the spiral."""
     hover = 0.5
-    ctl = CascadeController(bh.BehaviourPolicy(hover_thrust=hover), Limits(tilt_max_rad=math.radians(35)))
+    ctl = CascadeController(bh.BehaviourPolicy(bh.PositionPD(feedforward=True), hover_thrust=hover),
+                            Limits(tilt_max_rad=math.radians(35)))
     spiral = ref.Spiral(origin_ned_m=(0, 0, -2.5))
     p, v, dt = np.array([0.0, 0.0, -2.5]), np.zeros(3), 0.01
     for k in range(1500):

@@ -6,21 +6,31 @@ from ddpi_mav.quad import behaviour as bh
 from ddpi_mav.quad import reference as ref
 
 
-def test_position_pd_on_a_double_integrator_tracks_the_spiral():
-    """True plant pdd = u_p (what the cascade realises exactly); PD with feed-forward converges."""
-    pd = bh.PositionPD(kp_1_s2=4.0, kd_1_s=4.0)
-    spiral = ref.Spiral(origin_ned_m=(0.0, 0.0, -2.5))
-    p, v, dt = np.array([0.0, 0.0, -2.5]), np.zeros(3), 0.01
+def fly_double_integrator(pd, reference, steps=3000, dt=0.005):
+    """True plant pdd = u_p (what the cascade realises exactly); position errors per step."""
+    p, v = reference(0.0).p_ned_m - [0.0, 2.0, 0.0], np.zeros(3)
     errors = []
-    for k in range(2000):
-        r = spiral(k * dt)
-        x_p = np.stack([p, v], axis=-1).reshape(-1)
-        u = pd(x_p, r.x_d(), r.a_ned_m_s2)
+    for k in range(steps):
+        r = reference(k * dt)
+        u = pd(np.stack([p, v], axis=-1).reshape(-1), r.x_d(), r.a_ned_m_s2)
         v = v + u * dt
         p = p + v * dt
-        errors.append(np.linalg.norm(p - spiral((k + 1) * dt).p_ned_m))
-    assert errors[0] > 1.0  # starts 2 m away
-    assert max(errors[-500:]) < 0.01
+        errors.append(np.linalg.norm(p - reference((k + 1) * dt).p_ned_m))
+    return np.array(errors)
+
+
+def test_position_pd_with_feedforward_converges_onto_the_spiral():
+    errors = fly_double_integrator(bh.PositionPD(4.0, 4.0, feedforward=True), ref.Spiral())
+    assert errors[0] > 1.0 and errors[-1000:].max() < 0.01
+
+
+def test_position_pd_without_feedforward_lags_by_the_analytic_amount():
+    """Error/reference = s^2 / (s^2 + kd s + kp) at s = j w: |e| = r w^2 / |kp - w^2 + j kd w| horizontally
+    (the climb is a ramp: no steady error for this type-2 loop)."""
+    kp, kd, r, w = 4.0, 4.0, 2.0, 0.5
+    errors = fly_double_integrator(bh.PositionPD(kp, kd), ref.Spiral(radius_m=r, rate_rad_s=w))
+    expected = r * w**2 / abs(kp - w**2 + 1j * kd * w)
+    np.testing.assert_allclose(errors[-1000:], expected, rtol=0.02)
 
 
 def test_attitude_pd_wraps_yaw_error():
@@ -101,7 +111,7 @@ def pd_equivalent_laws(kp=4.0, kd=4.0, w=0.5, att_kp=(1.5, 1.5, 2.5), att_kd=(0.
 def test_learned_policy_with_pd_equivalent_laws_equals_the_pd():
     laws = pd_equivalent_laws(hover=0.47)
     learned = bh.LearnedPolicy(laws)
-    pd = bh.BehaviourPolicy(hover_thrust=0.47)
+    pd = bh.BehaviourPolicy(bh.PositionPD(feedforward=True), hover_thrust=0.47)
     assert isinstance(learned, bh.Policy) and learned.hover_thrust == 0.47
     rng = np.random.default_rng(4)
     spiral = ref.Spiral(origin_ned_m=(0.0, 0.0, -3.0))
