@@ -52,10 +52,11 @@ def _cpu_s(pid: int) -> float:
 
 def run(rate_hz: float = 250.0, duration_s: float = 30.0, inner: str = "autopilot",
         state_rate_hz: float | None = None, log: bool = True, speed: float = 1.0) -> dict:
-    """Stream to a stub (real time unless ``speed``) for ``duration_s`` after the climb; the figures."""
+    """Stream to a stub (real time unless ``speed``; 0 = lockstep) for ``duration_s`` after the climb; the figures."""
     port = _free_port()
     stub = subprocess.Popen([sys.executable, "-m", "sitl_stub", "--bind", "127.0.0.1:0", "--gcs", f"127.0.0.1:{port}",
-                             "--speed", str(speed)], stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                             *(["--lockstep"] if speed == 0 else ["--speed", str(speed)])],
+                            stdout=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
     try:
         if not re.search(r"listening", stub.stdout.readline()):

@@ -17,10 +17,11 @@ from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.offboard.flight import fly
 from ddpi_mav.offboard.plan import StreamConfig
 from ddpi_mav.offboard.safety import StopReason
-from ddpi_mav.quad.behaviour import BehaviourPolicy
+from ddpi_mav.quad.behaviour import BehaviourPolicy, PositionPD
 from ddpi_mav.quad.reference import Hover
 from test_fly_support import StubProcess, free_udp_port, observe_vehicle
 
+POLICY = BehaviourPolicy(PositionPD(feedforward=True), hover_thrust=0.5)  # tracks the climb closely
 ECHO = {"autopilot": "/vehicle/attitude_target", "torque": "/vehicle/actuator_control_target"}
 
 
@@ -30,7 +31,7 @@ def test_commander_conformance(commander, inner, tmp_path):
     port, out = free_udp_port(), tmp_path / "flight.mcap"
     with StubProcess(port, lockstep=True) as stub:
         result = asyncio.run(asyncio.wait_for(fly(
-            f"udpin://127.0.0.1:{port}", BehaviourPolicy(hover_thrust=0.5), Hover(origin_ned_m=(0.0, 0.0, -1.0)),
+            f"udpin://127.0.0.1:{port}", POLICY, Hover(origin_ned_m=(0.0, 0.0, -1.0)),
             1.0, str(out), config=StreamConfig(inner=inner), commander=commander, heartbeat_timeout_s=5.0), 40))
         after = asyncio.run(observe_vehicle(stub.port, seconds=0.5, lockstep=True))
 

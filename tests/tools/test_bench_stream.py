@@ -9,7 +9,7 @@ import bench_stream  # noqa: E402
 
 
 def test_bench_stream_reports_its_figures():
-    figures = bench_stream.run(rate_hz=100.0, duration_s=1.0, speed=3.0)
+    figures = bench_stream.run(rate_hz=100.0, duration_s=1.0, speed=0)  # lockstep: independent of machine load
     assert figures["stop_reason"] == "DURATION_ELAPSED"
     for key in ("setpoints", "rate_vehicle_hz", "period_host_p50_ms", "period_host_p99_ms", "jitter_p99_ms",
                 "period_vehicle_p99_ms", "overruns", "latency_p99_ms", "cpu_streamer_pct", "cpu_stub_pct"):
