@@ -49,6 +49,7 @@ def test_setpoints_at_the_requested_rate_on_the_vehicle_clock(collected):
     sp = log.topic("/ddpi/setpoint")
     t = sp["t_boot_s"]
     rate = (len(t) - 1) / (t[-1] - t[0])
+    print(f"\n{inner}: {len(t)} set-points at {rate:.3f} Hz on the vehicle clock")
     assert rate == pytest.approx(100.0, rel=0.02)
     assert np.all(np.diff(t) > 0)
     assert set(sp["kind"]) == {"attitude" if inner == "autopilot" else "actuator"}
@@ -93,6 +94,7 @@ def test_mode_went_offboard_and_tracking_error_is_small(collected):
     t, err = tracking_error_from_log(out)
     assert t[-1] == pytest.approx(DURATION_S, abs=0.05)
     rms_last_10 = float(np.sqrt(np.mean(err[t >= t[-1] - 10.0] ** 2)))
+    print(f"\nRMS position error over the last 10 s: {rms_last_10:.3f} m")
     assert rms_last_10 < 0.3
 
 

@@ -43,7 +43,9 @@ def test_stub_killed_mid_flight_is_link_lost_within_2_s_and_the_log_is_complete(
         result, killed_ns = asyncio.run(fly_and_interfere(port, out, lambda: os.kill(stub.pid, signal.SIGKILL)))
     assert killed_ns is not None
     assert result.stop_reason is StopReason.LINK_LOST, result.detail
-    assert 0 < (result.t_stop_ns - killed_ns) / 1e9 < 2.0
+    delay_s = (result.t_stop_ns - killed_ns) / 1e9
+    print(f"\nLINK_LOST {delay_s:.2f} s after the stub was killed")
+    assert 0 < delay_s < 2.0
     log = read_flight_log(out)
     assert not log.truncated and log.dropped_bytes == 0  # finished cleanly (summary written)
     events = log.topic("/ddpi/event")
@@ -69,7 +71,9 @@ def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
     assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
     assert result.stop_reason is StopReason.OFFBOARD_LEFT, result.detail
     assert "POSCTL" in result.detail
-    assert 0 < (result.t_stop_ns - sent_ns) / 1e9 < 1.5  # the next heartbeat shows it
+    delay_s = (result.t_stop_ns - sent_ns) / 1e9
+    print(f"\nOFFBOARD_LEFT {delay_s:.3f} s after DO_SET_MODE POSCTL from another client")
+    assert 0 < delay_s < 1.5  # the next heartbeat shows it
     events = read_flight_log(out).topic("/ddpi/event")
     assert events["stop_reason"][-1] == "OFFBOARD_LEFT"
 
