@@ -9,7 +9,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 from ddpi_mav import frames
 from ddpi_mav.link.codec import MavlinkCodec
