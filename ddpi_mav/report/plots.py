@@ -74,11 +74,11 @@ def plot_trajectory_3d(p_ned_m: np.ndarray, path: str | Path, title: str, p_ref_
         p = np.asarray(p, float)
         ax.plot(p[:, 0], p[:, 1], -p[:, 2], **style)
 
-    if p_ref_ned_m is not None:
-        draw(p_ref_ned_m, color=_REF, ls="--", lw=1.2, label="reference")
     if baseline_ned_m is not None:
         draw(baseline_ned_m, color=_BASELINE, lw=0.9, alpha=0.8, label=labels[1])
-    draw(p_ned_m, color=_FLIGHT, lw=1.2, label=labels[0])
+    draw(p_ned_m, color=_FLIGHT, lw=2.0, alpha=0.8, label=labels[0])
+    if p_ref_ned_m is not None:  # on top, dashed: visible where the flight covers it
+        draw(p_ref_ned_m, color=_REF, ls="--", lw=0.9, label="reference")
     start = np.asarray(p_ned_m, float)[0]
     ax.scatter([start[0]], [start[1]], [-start[2]], color=_FLIGHT, marker="o", s=20, label="start")
     ax.set_xlabel("north [m]")

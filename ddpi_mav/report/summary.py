@@ -87,8 +87,8 @@ class DemoSummary:
                                  f"<= {GAIN_ERROR_BAR:.0e}", lr.gain_error <= GAIN_ERROR_BAR))
         for fp in self.flights:
             rms_bar, ratio_bar = TRACKING_BARS.get(fp.inner, (math.nan, math.nan))
-            out.append(Check(f"learned RMS after {self.settle_s:g} s ({fp.inner})", f"{fp.learned_rms_m * 100:.2f} cm",
-                             f"<= {rms_bar * 100:g} cm", fp.learned_rms_m <= rms_bar))
+            out.append(Check(f"learned RMS after {self.settle_s:g} s ({fp.inner})", _mm(fp.learned_rms_m),
+                             f"<= {rms_bar * 1e3:g} mm", fp.learned_rms_m <= rms_bar))
             out.append(Check(f"PD / learned RMS ({fp.inner})", f"{fp.ratio:.1f}x", f">= {ratio_bar:g}x",
                              fp.ratio >= ratio_bar))
         return out
@@ -113,8 +113,8 @@ def format_summary(s: DemoSummary) -> str:
     lines += ["", f"tracking after {s.settle_s:g} s (spiral, vehicle clock), position error norm:"]
     lines.append(f"  {'inner':<10}{'learned RMS':>13}{'PD RMS':>10}{'learned max':>13}{'PD max':>10}{'PD/learned':>12}")
     for fp in s.flights:
-        lines.append(f"  {fp.inner:<10}{_cm(fp.learned_rms_m):>13}{_cm(fp.pd_rms_m):>10}{_cm(fp.learned_max_m):>13}"
-                     f"{_cm(fp.pd_max_m):>10}{fp.ratio:>11.1f}x")
+        lines.append(f"  {fp.inner:<10}{_mm(fp.learned_rms_m):>13}{_mm(fp.pd_rms_m):>10}{_mm(fp.learned_max_m):>13}"
+                     f"{_mm(fp.pd_max_m):>10}{fp.ratio:>11.1f}x")
     checks = s.checks()
     if checks:
         lines += ["", "against the trainer issue's bars:"]
@@ -124,9 +124,10 @@ def format_summary(s: DemoSummary) -> str:
         total = sum(s.stage_wall_s.values())
         stages = ", ".join(f"{k} {v:.1f}" for k, v in s.stage_wall_s.items())
         lines += ["", f"wall time: {total:.1f} s ({stages})"]
-    lines += ["", "files:"] + [f"  {k:<16}{v}" for k, v in s.files.items()]
+    width = max((len(k) for k in s.files), default=0) + 2
+    lines += ["", "files:"] + [f"  {k:<{width}}{v}" for k, v in s.files.items()]
     return "\n".join(lines) + "\n"
 
 
-def _cm(value_m: float) -> str:
-    return f"{value_m * 100:.2f} cm" if math.isfinite(value_m) else "n/a"
+def _mm(value_m: float) -> str:
+    return f"{value_m * 1e3:.3g} mm" if math.isfinite(value_m) else "n/a"

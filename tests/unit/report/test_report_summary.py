@@ -33,7 +33,7 @@ def test_misses_are_reported():
 def test_table_and_json():
     s = _summary(flights=(FlightPair("torque", 0.012, 0.03, math.nan, math.nan),))
     text = format_summary(s)
-    assert "1.20 cm" in text and "n/a" in text and "out/laws.json" in text and "wall time: 15.0 s" in text
+    assert "12 mm" in text and "n/a" in text and "out/laws.json" in text and "wall time: 15.0 s" in text
     assert "MISS PD / learned RMS (torque)" in text
     d = json.loads(json.dumps(s.to_dict(), allow_nan=False))  # strict JSON: NaN became null
     assert d["flights"][0]["ratio"] is None and d["checks"][0]["ok"] is True
