@@ -232,14 +232,21 @@ def boot_time_getter(msg_cls: type) -> Callable[[Any], float | None]:
     """A function returning a message's own vehicle boot time in s (None if it carries none).
 
     ``time_boot_ms`` counts; ``time_usec`` counts when it looks like boot time (below ~31.7
-    years; larger values are UNIX time, as the MAVLink field docs allow).
+    years; larger values are UNIX time, as the MAVLink field docs allow). PING carries the
+    pinger's clock (a reply echoes the sender's ``time_usec``), so it never counts.
     """
     names = msg_cls.fieldnames
+    if getattr(msg_cls, "name", "") in _FOREIGN_CLOCK_MESSAGES:
+        return _no_boot_time
     if "time_boot_ms" in names:
         return lambda m: m.time_boot_ms * 1e-3
     if "time_usec" in names:
         return lambda m: m.time_usec * 1e-6 if m.time_usec < 1_000_000_000_000_000 else None
     return _no_boot_time
+
+
+#: messages whose time field is not the sender's own boot clock
+_FOREIGN_CLOCK_MESSAGES = frozenset({"PING"})
 
 
 def _no_boot_time(_msg: Any) -> None:
