@@ -286,7 +286,13 @@ class Streamer:
 
     # -- stopping ----------------------------------------------------------------------------------
     async def _request_stop(self, reason: StopReason) -> str:
-        """Ask for HOLD/LAND (bounded); the outcome as text (never raises)."""
+        """Ask for HOLD/LAND (bounded); the outcome as text (never raises).
+
+        After OFFBOARD_LEFT nothing is requested: a pilot or the autopilot's failsafe chose the
+        new mode, and the companion must not take the vehicle back from them.
+        """
+        if reason is StopReason.OFFBOARD_LEFT:
+            return f"not requested: the vehicle is in {self.vehicle.mode}, chosen by someone else"
         if reason is StopReason.LINK_LOST:
             timeout = min(0.5, self.config.stop_timeout_wall_s)  # one try: the link is most likely gone
         else:

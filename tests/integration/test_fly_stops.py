@@ -66,6 +66,9 @@ def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
         try:
             result, sent_ns = asyncio.run(fly_and_interfere(port, out, take_over))
             ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+            heartbeat, until = None, time.monotonic() + 2.5  # the newest heartbeat, well after the flight ended
+            while time.monotonic() < until:
+                heartbeat = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5) or heartbeat
         finally:
             gcs.close()
     assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
@@ -76,6 +79,9 @@ def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
     assert 0 < delay_s < 1.5  # the next heartbeat shows it
     events = read_flight_log(out).topic("/ddpi/event")
     assert events["stop_reason"][-1] == "OFFBOARD_LEFT"
+    # the companion leaves the pilot's choice alone: no HOLD request after a takeover
+    assert str(events["stop_result"][-1]).startswith("not requested"), events["stop_result"][-1]
+    assert heartbeat is not None and (heartbeat.custom_mode >> 16) & 0xFF == 3  # still POSCTL
 
 
 def test_telemetry_stopped_by_another_client_is_stale_state(tmp_path):
