@@ -138,3 +138,14 @@ def test_usage_and_output_errors(tmp_path):
                          env=ENV, capture_output=True, text=True, timeout=60)
     assert res.returncode == 1
     assert res.stderr.count("\n") == 1 and "cannot create the output folder" in res.stderr
+
+
+def test_report_on_a_demo_log_alone_has_the_tracking_figures(demo, tmp_path):
+    out, _, _, _ = demo
+    res = subprocess.run([sys.executable, "-m", "ddpi_mav.cli", "report", str(out / "fly_pd_torque.mcap"), "-o",
+                          str(tmp_path / "rep")], cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (tmp_path / "rep").glob("*.png")) == ["attitude_error.png", "position_error.png",
+                                                                         "trajectory_3d.png"]
+    metrics = json.loads((tmp_path / "rep" / "metrics.json").read_text())
+    assert metrics["flight"]["position_m"]["rms_norm"] == pytest.approx(_rms_after(out / "fly_pd_torque.mcap"), rel=1e-3)

@@ -5,8 +5,8 @@ import io
 
 import pytest
 
-from ddpi_mav.errors import NoHeartbeatError
 from ddpi_mav.demo import DemoPlan, StageProgress, embedded_stub
+from ddpi_mav.errors import NoHeartbeatError
 from ddpi_mav.link.vehicle import Vehicle
 
 
