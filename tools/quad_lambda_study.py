@@ -59,13 +59,14 @@ def model_error_m(discount: float, settings: loops.LoopSettings, duration_s: flo
 
 
 def run(lambdas: tuple[float, ...] = LAMBDAS, inner: str = "torque", collect_s: float = 60.0, fly_s: float = 30.0,
-        work_dir: str | None = None, quiet: bool = True) -> dict[str, Any]:
-    """Collect once, then train and fly each lambda; ``{"rows": [...], "grows": bool}``."""
+        work_dir: str | None = None, quiet: bool = True, log: str | None = None) -> dict[str, Any]:
+    """Collect once (or use ``log``), then train and fly each lambda; ``{"rows": [...], "grows": bool}``."""
     say = (lambda text: None) if quiet else (lambda text: print(text, flush=True))
     with contextlib.ExitStack() as stack:
         work = Path(work_dir) if work_dir else Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="lambda_")))
         work.mkdir(parents=True, exist_ok=True)
-        log = flight("collect", work / f"collect_{inner}.mcap", inner, collect_s, COLLECT[inner], None)
+        if log is None:
+            log = flight("collect", work / f"collect_{inner}.mcap", inner, collect_s, COLLECT[inner], None)
         rows = []
         for lam in lambdas:
             settings = {loop: loops.settings_with(s, discount=lam) for loop, s in loops.DEFAULTS.items()}

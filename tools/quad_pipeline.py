@@ -33,11 +33,14 @@ from ddpi_mav.commands.train import train_laws  # noqa: E402
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics  # noqa: E402
 
-#: the behaviour policy and exploration of the collects (README: why these, not the collect defaults)
-ATT_PD = ["--att-kp", "2,2,1", "--att-kd", "0.2,0.2,0.4"]
+#: exploration of the collects: the collect defaults (PD behaviour policy, 0.5-10 rad/s band) except, in
+#: torque mode, small amplitudes: position exploration drives the attitude reference (the position
+#: loop's attitude set-point) with accelerations the attitude critic cannot represent, and large
+#: attitude excursions couple into the weak yaw axis; both bias the attitude law (train --help).
+ATT_PD: list[str] = []  # the PD flags of collect and of the PD baseline flights (empty: the defaults)
 COLLECT = {
     "torque": ["--explore-pos-amp", "0.02", "--explore-att-amp", "0.004", *ATT_PD],
-    "autopilot": ["--explore-pos-amp", "0.1", *ATT_PD],
+    "autopilot": [*ATT_PD],
 }
 #: the heavy vehicle: 50 % more mass, 30 % more inertia (same thrust and torque limits)
 HEAVY = {"mass_kg": 3.0, "inertia_kgm2": [6.63e-3, 6.63e-3, 13.26e-3]}
@@ -95,7 +98,7 @@ def train_summary(laws: Any, report: Any) -> dict[str, Any]:
 
 
 def vehicle_run(work: Path, name: str, config: Path | None, collect_s: float, fly_s: float,
-                inners: tuple[str, ...], say) -> dict[str, Any]:
+                inners: tuple[str, ...], say, seed_row: bool = False) -> dict[str, Any]:
     """Collect each inner mode, train (each log alone and both together), fly learned and PD laws."""
     res: dict[str, Any] = {"collect": {}, "train": {}, "fly": {}}
     logs = {}
@@ -121,8 +124,30 @@ def vehicle_run(work: Path, name: str, config: Path | None, collect_s: float, fl
         say(f"[{name}] fly {inner}: learned {learned['position_rms_m'] * 1000:.3f} mm, PD {pd['position_rms_m'] * 1000:.3f} mm "
             f"RMS after 5 s (PD / learned = {ratio:.1f}); attitude {learned['attitude_rms_rad'] * 1000:.3f} vs "
             f"{pd['attitude_rms_rad'] * 1000:.3f} mrad")
+    if seed_row:
+        res["seed_settings"] = seed_settings_row(work, name, config, list(logs.values()), fly_s, inners, say)
     res["checks"] = checks(res)
     return res
+
+
+def seed_settings_row(work: Path, name: str, config: Path | None, logs: list[Path], fly_s: float,
+                      inners: tuple[str, ...], say) -> dict[str, Any]:
+    """The seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop) on the same logs, flown."""
+    from ddpi_mav.quad.loops import SEED
+
+    laws, report = train_laws([str(p) for p in logs], settings=SEED, compare_stub=str(config) if config else True)
+    row: dict[str, Any] = {"train": train_summary(laws, report), "fly": {}}
+    say(f"[{name}] seed settings: {json.dumps(row['train'])}")
+    path = laws.save(work / f"{name}_laws_seed.json")
+    for inner in inners:
+        try:
+            row["fly"][inner] = rms_after(flight("fly", work / f"{name}_fly_seed_{inner}.mcap", inner, fly_s,
+                                                 ["--laws", str(path), *ATT_PD], config))
+            say(f"[{name}] seed settings, fly {inner}: RMS {row['fly'][inner]['position_rms_m'] * 1000:.3f} mm")
+        except RuntimeError as error:
+            row["fly"][inner] = {"error": str(error)}
+            say(f"[{name}] seed settings, fly {inner}: {error}")
+    return row
 
 
 def checks(res: dict[str, Any]) -> dict[str, bool]:
@@ -143,7 +168,8 @@ def checks(res: dict[str, Any]) -> dict[str, bool]:
 
 
 def run(collect_s: float = 60.0, fly_s: float = 30.0, vehicles: tuple[str, ...] = ("nominal", "heavy"),
-        inners: tuple[str, ...] = ("autopilot", "torque"), work_dir: str | None = None, quiet: bool = True) -> dict[str, Any]:
+        inners: tuple[str, ...] = ("autopilot", "torque"), work_dir: str | None = None, quiet: bool = True,
+        seed_row: bool = False) -> dict[str, Any]:
     """The whole pipeline; returns ``{vehicle: {collect, train, fly, checks}}``."""
     say = (lambda text: None) if quiet else (lambda text: print(text, flush=True))
     with contextlib.ExitStack() as stack:
@@ -156,7 +182,7 @@ def run(collect_s: float = 60.0, fly_s: float = 30.0, vehicles: tuple[str, ...] 
             if name == "heavy":
                 config = work / "heavy.toml"
                 config.write_text("[vehicle]\nmass_kg = %r\ninertia_kgm2 = %r\n" % (HEAVY["mass_kg"], HEAVY["inertia_kgm2"]))
-            out[name] = vehicle_run(work, name, config, collect_s, fly_s, inners, say)
+            out[name] = vehicle_run(work, name, config, collect_s, fly_s, inners, say, seed_row and name == "nominal")
     return out
 
 
@@ -164,9 +190,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="20 s collects, 10 s flights, nominal vehicle only")
     parser.add_argument("--work-dir", default=None, help="keep the logs and laws here")
+    parser.add_argument("--seed-settings", action="store_true", help="also train and fly the seed's settings (nominal)")
+    parser.add_argument("--json", default=None, metavar="FILE", help="write the figures as JSON")
     args = parser.parse_args()
     kw = dict(collect_s=20.0, fly_s=10.0, vehicles=("nominal",)) if args.quick else {}
-    figures = run(work_dir=args.work_dir, quiet=False, **kw)
+    figures = run(work_dir=args.work_dir, quiet=False, seed_row=args.seed_settings, **kw)
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1, default=str) + "\n")
     print("\nacceptance:")
     for name in ("nominal", "heavy"):
         for check, ok in figures.get(name, {}).get("checks", {}).items():

@@ -19,7 +19,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from ddpi_mav import __version__
-from ddpi_mav.errors import ConfigError, DataError, DdpiError
+from ddpi_mav.errors import ConfigError, DataError, DdpiError, InsufficientExcitationError
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
@@ -28,6 +28,22 @@ from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
 
 HELP = ("Learn the position and attitude tracking laws from flight logs (data-driven policy iteration, "
         "no vehicle model) and write them to a laws.json file.")
+
+EPILOG = """defaults (--seed-settings: the seed's Q_e = 100 I6, R = I3, lambda = 0.01 and a joint attitude loop):
+  position  the seed's Q_e = 100 I6, R = I3, lambda = 0.01, with u_p in m/s^2 (the thrust gain and hover thrust
+            are estimated from the logged velocities): gains [9.95, 10.94], poles -1.0 and -9.9 rad/s. A stiffer
+            law tracks closer (--qe position:2500,100: gains [50, 14.1], poles -5.0, -9.1; 5x less spiral error)
+            but needs more iterations from the PD behaviour policy (8 instead of 6).
+  attitude  learned per axis (roll, pitch, yaw separately), Q_e = diag(300, 0.3) per axis, R = I3, lambda = 0.01:
+            roll/pitch poles near -40 rad/s on the stub, fit for a 100-250 Hz torque stream and faster than the
+            position loop. The seed's Q_e = 100 I puts poles near -1 and -980 rad/s here (an inner loop slower
+            than the outer one and too fast to sample), and the joint 12-state fit is corrupted through the yaw
+            axis (10x less torque authority, Euler-rate coupling): on the stub's logs it does not converge.
+  windows 10 ms; stop at a relative actor weight change < 1e-5. Reference positions are not in the bases
+  (translation invariance); reference variables constant on the data (yaw_d, a constant climb rate) are dropped.
+data: the attitude loop needs an --inner torque log with small position exploration (position exploration drives
+  the attitude reference with accelerations the critic cannot represent): collect --inner torque
+  --explore-pos-amp 0.02 --explore-att-amp 0.004 trains both loops; --inner autopilot logs train the position loop."""
 
 
 @dataclass
@@ -161,10 +177,12 @@ def _fit_loop(loop, trajs, settings, gains, variables, axes, say, label) -> Cont
         Q, R, settings.discount, PolynomialBasis.from_exponents(crit), PolynomialBasis.from_exponents(act), W0,
         window_s=settings.window_s, tol=settings.tol, max_iter=settings.max_iter, var_names=list(names),
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
+    prefix = "" if label == loop else f"{label}: "
     try:
         trainer.fit(sub)
     except DdpiError as error:
-        raise type(error)(f"{label}: {error}") from None
+        raise type(error)(f"{prefix}{error}") from None
+    _check_fit(trainer, [in_names[a] for a in axes], settings, prefix)
     W = np.zeros((act.shape[0], 3))
     W[:, list(axes)] = trainer.actor_weights_
     diag = {**trainer.diagnostics_, "excluded_variables": excluded, "initial_policy": {"kp": list(kp), "kd": list(kd)}}
@@ -174,6 +192,23 @@ def _fit_loop(loop, trajs, settings, gains, variables, axes, say, label) -> Cont
                       hover_thrust=0.5 if loop == "position" else None, iterations=trainer.n_iter_,
                       converged=bool(trainer.converged_), convergence=tuple(trainer.history_), diagnostics=diag,
                       settings=settings.describe())
+
+
+def _check_fit(trainer: PolicyIterationTrainer, inputs: list[str], settings: loops.LoopSettings, prefix: str) -> None:
+    """InsufficientExcitationError for inputs that are (nearly) functions of the state, or no convergence."""
+    diag = trainer.diagnostics_
+    ratios = np.atleast_1d(np.asarray(diag["excitation"], float))
+    low = [f"{name} {r:.1e}" for name, r in zip(inputs, ratios) if r < loops.MIN_EXCITATION]
+    if low:
+        raise InsufficientExcitationError(
+            f"{prefix}too little exploration: the realised input is a linear function of the state up to a fraction "
+            f"({', '.join(low)}) below {loops.MIN_EXCITATION:g}; collect with exploration (--explore-*-amp)")
+    if not trainer.converged_ and not settings.keep_unconverged:
+        last = trainer.history_[-1]["weight_change"]
+        raise InsufficientExcitationError(
+            f"{prefix}policy iteration did not converge in {trainer.n_iter_} iterations (last relative weight change "
+            f"{last:.1e} > {settings.tol:g}; rank {diag['rank']} of {diag['unknowns']}, condition {diag['condition']:.1e}); "
+            "more or more varied data, or --keep-unconverged to write it anyway")
 
 
 def _combine(parts: list[ControlLaw]) -> ControlLaw:
@@ -253,12 +288,12 @@ def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say) ->
 
     result = compare(rep.loop, rep.law.feedback_gain(), params, settings)
     say(f"{rep.loop} loop: learned vs model-based (discounted ARE of the stub's true parameters) feedback gains, "
-        f"relative error {result['relative_error']:.2e}")
+        f"relative error {result['relative_error']:.2e}; lambda {settings.discount:g} vs the stability bound "
+        f"{result['lambda_bound']:.3g} (seed appendix 3)")
     for name, a, b in zip(rep.law.input_names, result["K_learned"], result["K_model"]):
         say(f"    {name:>13} learned " + " ".join(f"{v:9.4f}" for v in a))
         say(f"    {'':>13} model   " + " ".join(f"{v:9.4f}" for v in b))
-    law = rep.law
-    object.__setattr__(law, "diagnostics", {**law.diagnostics, "model_comparison": result})
+    rep.law = dataclasses.replace(rep.law, diagnostics={**rep.law.diagnostics, "model_comparison": result})
     return result
 
 
@@ -306,6 +341,8 @@ def _per_loop(parse_value, name: str):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EPILOG
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument("logs", nargs="+", metavar="LOG.mcap", help="flight logs (collect); several combine")
     parser.add_argument("-o", "--output", required=True, metavar="laws.json", help="laws file to write")
     parser.add_argument("--loop", choices=("position", "attitude", "both"), default="both")
@@ -326,6 +363,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare-stub", nargs="?", const=True, default=None, metavar="STUB.toml",
                         help="compare the learned feedback gains with the discounted-ARE gains of the stub's true model")
     parser.add_argument("--allow-truncated", action="store_true", help="train on the recovered part of truncated logs")
+    parser.add_argument("--keep-unconverged", action="store_true",
+                        help="write a loop whose policy iteration did not converge (marked converged: false)")
 
 
 def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings]:
@@ -339,7 +378,8 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
         per_axis = None if args.attitude_structure is None else args.attitude_structure == "per-axis"
         out[loop] = loops.settings_with(s, Q_e=pick(args.qe), R=pick(args.r), discount=pick(args.discount),
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
-                                        per_axis=per_axis if loop == "attitude" else None)
+                                        per_axis=per_axis if loop == "attitude" else None,
+                                        keep_unconverged=True if args.keep_unconverged else None)
     return out
 
 

@@ -193,6 +193,7 @@ class LoopSettings:
     tol: float = 1e-5
     max_iter: int = 30
     per_axis: bool = False  # attitude: learn roll, pitch, yaw separately (see DEFAULTS)
+    keep_unconverged: bool = False  # keep a law whose policy iteration did not converge
 
     def Q_matrix(self) -> FloatArray:
         return np.diag(np.asarray(self.Q_e, float))
@@ -209,13 +210,12 @@ class LoopSettings:
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)
 SEED = {loop: LoopSettings((100.0,) * 6, (1.0,) * 3, 0.01) for loop in LOOPS}
 
-#: defaults (README "Training defaults" says why). Position: the seed's R = I and lambda, a 25x
-#: position weight (gains [50, 14.1], poles -5.0 and -9.1 rad/s: the tracking error of the LQ
-#: trade-off on the spiral drops from 1.0 to 0.05 mm and the stiffness against the autopilot's
-#: attitude lag rises 4.5x). Attitude: separate angle / rate weights (Q_e = 100 I gives poles near
-#: -1 and -980 rad/s on the stub), roll/pitch poles near -40 rad/s, learned per axis.
+#: defaults (``ddpi-mav train --help`` says why). Position: the seed's (u_p in m/s^2 keeps R = I
+#: meaningful: poles -1.0 and -9.9 rad/s). Attitude: separate angle / rate weights (the seed's
+#: Q_e = 100 I gives poles near -1 and -980 rad/s on the stub), roll/pitch poles near -40 rad/s,
+#: learned per axis.
 DEFAULTS = {
-    "position": LoopSettings((2500.0, 100.0) * 3, (1.0,) * 3, 0.01),
+    "position": LoopSettings((100.0, 100.0) * 3, (1.0,) * 3, 0.01),
     "attitude": LoopSettings((300.0, 0.3) * 3, (1.0,) * 3, 0.01, per_axis=True),
 }
 
@@ -245,6 +245,10 @@ def settings_with(base: LoopSettings, **changes: Any) -> LoopSettings:
 
 
 # -- what a loop's approximators contain ------------------------------------------------------------
+#: an input whose unexplained fraction after the best linear fit on the state is below this is not
+#: explored: with an attitude lag the realised input is never exactly a function of the state, so
+#: the core's 1e-6 test passes on data without exploration (measured: 1e-4..6e-3 without, 0.2..0.9 with)
+MIN_EXCITATION = 1e-2
 #: a loop needs at least this much tracking data (s of vehicle time, all logs together)
 MIN_TRAIN_S = 5.0
 #: a reference variable spanning less than this over all data is constant: dropped from the bases

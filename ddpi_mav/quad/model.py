@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ddpi_mav.errors import ConfigError
-from ddpi_mav.learn import discounted_lqr, tracking_system
+from ddpi_mav.learn import discounted_lqr, lambda_bound, tracking_system
 from ddpi_mav.quad.loops import LoopSettings
 
 FloatArray = NDArray[np.float64]
@@ -120,5 +120,7 @@ def compare(loop: str, K_learned: FloatArray, params: Any, settings: LoopSetting
     """Learned vs model-based feedback gains of one loop: both gains, relative error, model poles."""
     model = position_model(params) if loop == "position" else attitude_model(params)
     law = model_law(model, settings)
+    bound = lambda_bound(model.B, settings.R_matrix(), settings.Q_matrix())
     return {"K_learned": np.asarray(K_learned).tolist(), "K_model": law.K.tolist(),
-            "relative_error": relative_error(K_learned, law.K), "model_poles_rad_s": law.describe()["poles_rad_s"]}
+            "relative_error": relative_error(K_learned, law.K), "model_poles_rad_s": law.describe()["poles_rad_s"],
+            "lambda": settings.discount, "lambda_bound": bound}

@@ -13,8 +13,8 @@ from tools import quad_lambda_study, quad_pipeline
 pytestmark = pytest.mark.timeout(300)
 
 
-def test_pipeline_torque_mode_learned_cascade_flies(tmp_path):
-    out = quad_pipeline.run(collect_s=12.0, fly_s=8.0, vehicles=("nominal",), inners=("torque",), work_dir=str(tmp_path))
+def test_pipeline_torque_mode_learned_cascade_flies_and_lambda_study(tmp_path):
+    out = quad_pipeline.run(collect_s=20.0, fly_s=8.0, vehicles=("nominal",), inners=("torque",), work_dir=str(tmp_path))
     nominal = out["nominal"]
     train = nominal["train"]["combined"]
     assert train["position"]["converged"] and train["attitude"]["converged"]
@@ -24,10 +24,9 @@ def test_pipeline_torque_mode_learned_cascade_flies(tmp_path):
     assert fly["learned"]["attitude_rms_rad"] < fly["pd"]["attitude_rms_rad"]  # the learned inner loop is tighter
     assert set(nominal["checks"]) >= {"torque: learned RMS <= 5 cm", "position gains within 1e-2 of the ARE"}
     assert (tmp_path / "nominal_laws.json").exists()
-
-
-def test_lambda_study_error_grows_with_lambda(tmp_path):
-    out = quad_lambda_study.run(lambdas=(0.01, 1.0), inner="autopilot", collect_s=10.0, fly_s=8.0, work_dir=str(tmp_path))
+    # the lambda study on the same log: the tracking error grows with lambda, flown and on the model
+    out = quad_lambda_study.run(lambdas=(0.01, 1.0), inner="torque", fly_s=15.0, work_dir=str(tmp_path / "lambda"),
+                                log=str(tmp_path / "nominal_collect_torque.mcap"))
     rows = out["rows"]
     assert [r["lambda"] for r in rows] == [0.01, 1.0]
     assert rows[1]["model_position_rms_m"] > 2 * rows[0]["model_position_rms_m"]

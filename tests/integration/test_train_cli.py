@@ -26,7 +26,8 @@ def cli(*args, timeout=120):
 def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("train")
     return {"torque": flight("collect", d / "torque.mcap", "torque", 15.0, COLLECT["torque"], None, timeout_s=200),
-            "autopilot": flight("collect", d / "ap.mcap", "autopilot", 8.0, COLLECT["autopilot"], None, timeout_s=200)}
+            "autopilot": flight("collect", d / "ap.mcap", "autopilot", 8.0, COLLECT["autopilot"], None, timeout_s=200),
+            "quiet": flight("collect", d / "quiet.mcap", "autopilot", 6.0, ["--explore-pos-amp", "0"], None, timeout_s=200)}
 
 
 def test_both_loops_from_a_torque_log_with_the_model_yardstick(logs, tmp_path):
@@ -58,6 +59,13 @@ def test_a_log_without_torque_trains_position_and_names_the_missing_thing(logs, 
     only = cli("train", logs["autopilot"], "-o", tmp_path / "a.json", "--loop", "attitude")
     assert only.returncode == 1 and not (tmp_path / "a.json").exists()
     assert only.stderr.strip().splitlines()[-1].startswith("ddpi-mav train: error: attitude loop: no torque data")
+
+
+def test_a_log_without_exploration_is_refused_not_fitted(logs, tmp_path):
+    res = cli("train", logs["quiet"], "-o", tmp_path / "q.json", "--loop", "position")
+    line = _one_line_error(res)  # the trainer's rank test or the realised-input test, whichever trips first
+    assert line.startswith("ddpi-mav train: error: position loop:") and "exploration" in line
+    assert not (tmp_path / "q.json").exists()
 
 
 def test_several_logs_combine(logs, tmp_path):
