@@ -24,7 +24,10 @@ from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
 from ddpi_mav.quad import loops
-from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
+from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
+
+#: relative tolerance on a negative eigenvalue of the learned value's error block (numerical noise is ~1e-5)
+VALUE_PD_RTOL = 1e-3
 
 HELP = ("Learn the position and attitude tracking laws from flight logs (data-driven policy iteration, "
         "no vehicle model) and write them to a laws.json file.")
@@ -183,6 +186,7 @@ def _fit_loop(loop, trajs, settings, gains, variables, axes, say, label) -> Cont
     except DdpiError as error:
         raise type(error)(f"{prefix}{error}") from None
     _check_fit(trainer, [in_names[a] for a in axes], settings, prefix)
+    _check_value(crit, trainer.critic_weights_, axis_vars, [names[j] for j in axis_vars], prefix)
     W = np.zeros((act.shape[0], 3))
     W[:, list(axes)] = trainer.actor_weights_
     diag = {**trainer.diagnostics_, "excluded_variables": excluded, "initial_policy": {"kp": list(kp), "kd": list(kd)}}
@@ -209,6 +213,21 @@ def _check_fit(trainer: PolicyIterationTrainer, inputs: list[str], settings: loo
             f"{prefix}policy iteration did not converge in {trainer.n_iter_} iterations (last relative weight change "
             f"{last:.1e} > {settings.tol:g}; rank {diag['rank']} of {diag['unknowns']}, condition {diag['condition']:.1e}); "
             "more or more varied data, or --keep-unconverged to write it anyway")
+
+
+def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], names: list[str], prefix: str) -> None:
+    """The learned cost-to-go must be positive definite in the tracking error (it integrates X'QX + u'Ru >= 0).
+
+    A clearly negative eigenvalue means the iteration left the stabilising solution (data that do not
+    follow the loop's model, e.g. a strongly driven attitude reference): refuse the law, model-free.
+    """
+    P = quadratic_matrix(PolynomialBasis.from_exponents(crit), weights)[np.ix_(error_vars, error_vars)]
+    ev = np.linalg.eigvalsh(0.5 * (P + P.T))
+    if ev[0] < -VALUE_PD_RTOL * max(float(np.abs(ev).max()), 1e-300):
+        raise InsufficientExcitationError(
+            f"{prefix}the learned value is not positive definite in the error ({', '.join(names)}): eigenvalues "
+            f"{', '.join(f'{e:.3g}' for e in ev)}; the iteration left the stabilising solution, so the data do not support "
+            "this loop (for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help)")
 
 
 def _combine(parts: list[ControlLaw]) -> ControlLaw:

@@ -34,6 +34,10 @@ GAP_FACTOR = 3.0
 #: segments shorter than this are dropped (s)
 MIN_SEGMENT_S = 1.0
 TRACK_PHASE = "track"
+#: echoes count as "one per applied set-point" when at least this fraction of the set-points has one
+ECHO_FRACTION = 0.5
+#: an echo is matched to a set-point sent at most this long before it (vehicle s)
+MAX_ECHO_LATENCY_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -160,28 +164,49 @@ def _vector(td: Any, name: str, n: int) -> FloatArray:
 
 
 def _applied_inputs(log: FlightLog) -> tuple[Inputs, Inputs | None, list[str]]:
-    """Thrust (and torques) as applied: the echoes where the autopilot sent them, else the set-points."""
-    notes: list[str] = []
+    """Thrust (and torques) as applied: the autopilot's echoes when it sends one per applied set-point.
+
+    Sparse echoes (e.g. PX4's default 10 Hz ATTITUDE_TARGET) only give the latency: the set-points
+    are then placed at their vehicle time plus the median echo latency; with no echo at all, at
+    their vehicle time.
+    """
     sp = log.topics.get("/ddpi/setpoint")
-    kinds = set(sp["kind"]) if sp is not None and len(sp) else set()
-    if "actuator" in kinds:
-        echo = log.topics.get("/vehicle/actuator_control_target")
-        if echo is not None and len(echo) >= 2:
-            c = np.asarray(echo["controls"], float)
-            t = np.asarray(echo["t_boot_s"], float)
-            return Inputs(t, c[:, 3:4], "echo"), Inputs(t, c[:, 0:3], "echo"), notes
-        notes.append("no ACTUATOR_CONTROL_TARGET echo: inputs placed at their set-point times")
-        k = sp["kind"] == "actuator"
-        t = np.asarray(sp["t_boot_s"], float)[k]
-        return (Inputs(t, np.asarray(sp["thrust"], float)[k, None], "setpoint"),
-                Inputs(t, np.asarray(sp["torque"], float)[k], "setpoint"), notes)
-    echo = log.topics.get("/vehicle/attitude_target")
-    if echo is not None and len(echo) >= 2:
-        return Inputs(np.asarray(echo["t_boot_s"], float), np.asarray(echo["thrust"], float)[:, None], "echo"), None, notes
     if sp is None or len(sp) < 2:
-        raise LogFormatError(f"{log.path}: no set-points in the log (/ddpi/setpoint and the autopilot echoes are missing)")
-    notes.append("no ATTITUDE_TARGET echo: thrust placed at its set-point times")
-    return Inputs(np.asarray(sp["t_boot_s"], float), np.asarray(sp["thrust"], float)[:, None], "setpoint"), None, notes
+        raise LogFormatError(f"{log.path}: no set-points in the log (/ddpi/setpoint is missing or empty)")
+    actuator = bool(np.any(np.asarray(sp["kind"], object) == "actuator"))
+    k = np.asarray(sp["kind"], object) == ("actuator" if actuator else "attitude")
+    t_sp, thr = np.asarray(sp["t_boot_s"], float)[k], np.asarray(sp["thrust"], float)[k]
+    tq = np.asarray(sp["torque"], float)[k] if actuator else None
+    name = "ACTUATOR_CONTROL_TARGET" if actuator else "ATTITUDE_TARGET"
+    echo = log.topics.get("/vehicle/actuator_control_target" if actuator else "/vehicle/attitude_target")
+    if echo is None or len(echo) < 2:
+        return _inputs(t_sp, thr, tq, "setpoint") + ([f"no {name} echo: inputs placed at their set-point times"],)
+    t_e = np.asarray(echo["t_boot_s"], float)
+    c = np.asarray(echo["controls"], float) if actuator else None
+    thr_e = c[:, 3] if actuator else np.asarray(echo["thrust"], float)
+    during = int(np.sum((t_e >= t_sp[0]) & (t_e <= t_sp[-1] + 0.1)))
+    if during >= ECHO_FRACTION * len(t_sp):
+        return _inputs(t_e, thr_e, c[:, 0:3] if actuator else None, "echo") + ([],)
+    latency, matched = _echo_latency(t_sp, thr, t_e, thr_e)
+    note = (f"{name} echoes are sparse ({during} for {len(t_sp)} set-points): inputs placed at their set-point "
+            f"times + {latency * 1000:.1f} ms (median echo latency of {matched} matches)")
+    return _inputs(t_sp + latency, thr, tq, "setpoint+latency") + ([note],)
+
+
+def _inputs(t: FloatArray, thrust: FloatArray, torque: FloatArray | None, source: str) -> tuple[Inputs, Inputs | None]:
+    return Inputs(t, thrust[:, None], source), None if torque is None else Inputs(t, torque, source)
+
+
+def _echo_latency(t_sp: FloatArray, thr: FloatArray, t_e: FloatArray, thr_e: FloatArray) -> tuple[float, int]:
+    """Median delay from a set-point to its echo, matching echoes to the latest earlier set-point of equal thrust."""
+    delays = []
+    for te, th in zip(t_e, thr_e):
+        i = int(np.searchsorted(t_sp, te, side="right"))
+        lo = int(np.searchsorted(t_sp, te - MAX_ECHO_LATENCY_S, side="left"))
+        same = np.flatnonzero(np.abs(thr[lo:i] - th) <= 1e-6 * max(abs(th), 1.0))
+        if same.size:
+            delays.append(te - t_sp[lo + same[-1]])
+    return (float(np.median(delays)), len(delays)) if delays else (0.0, 0)
 
 
 def _segments(log: FlightLog, t_att: FloatArray, t_ref: FloatArray, ref: Any) -> tuple[tuple[float, float], ...]:

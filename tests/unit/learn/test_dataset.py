@@ -45,7 +45,7 @@ def _truth(duration_s, dt_tel=0.004, dt_sp=0.01, latency_s=0.002, fine=20):
     return t_tel, p[::fine], v[::fine], t_sp, t_apply
 
 
-def write_log(path, duration_s=12.0, kind="attitude", vehicle_type=2, gap=None, hold_at=None, echo=True):
+def write_log(path, duration_s=12.0, kind="attitude", vehicle_type=2, gap=None, hold_at=None, echo=True, echo_every=1):
     """A synthetic flight: climb until 2 s then track; OFFBOARD from 0.5 s (HOLD from ``hold_at``)."""
     codec = MavlinkCodec()
     mav = codec.mav
@@ -64,13 +64,15 @@ def write_log(path, duration_s=12.0, kind="attitude", vehicle_type=2, gap=None, 
             ms = int(round(t * 1000))
             log.write_mavlink(mav.attitude_encode(ms, *eu[k], *rates[k]), host(t))
             log.write_mavlink(mav.local_position_ned_encode(ms, *p[k], *v[k]), host(t))
-        for t, ta in zip(t_sp, t_apply):
+        for n, (t, ta) in enumerate(zip(t_sp, t_apply)):
             thr = float(_thrust(t))
             q = tuple(frames.quat_from_euler(*_euler(t)))
             torque = (0.01 * np.sin(7 * t), 0.01 * np.cos(5 * t), 0.005 * np.sin(3 * t))
             log.write_setpoint(SetpointSample(float(t), host(t), kind, q if kind == "attitude" else None, thr,
                                               torque if kind == "actuator" else None))
-            if echo and kind == "attitude":
+            if n % echo_every:
+                pass
+            elif echo and kind == "attitude":
                 log.write_mavlink(mav.attitude_target_encode(int(round(ta * 1000)), 0, q, 0, 0, 0, thr), host(ta))
             elif echo:
                 log.write_mavlink(mav.actuator_control_target_encode(int(round(ta * 1e6)), 0, [*torque, thr, 0, 0, 0, 0]), host(ta))
@@ -128,6 +130,13 @@ def test_attitude_trajectories_need_torque_data(tmp_path):
 def test_setpoint_times_are_the_fallback_without_echoes(tmp_path):
     data = dataset.flight_data(read_flight_log(write_log(tmp_path / "n.mcap", echo=False)))
     assert data.thrust.source == "setpoint" and any("no ATTITUDE_TARGET echo" in n for n in data.notes)
+    np.testing.assert_allclose(data.thrust.t_s[:3], [0.0, 0.01, 0.02], atol=1e-12)
+
+
+def test_sparse_echoes_give_the_latency_of_the_setpoints(tmp_path):
+    data = dataset.flight_data(read_flight_log(write_log(tmp_path / "s.mcap", echo_every=10)))  # 10 Hz, like PX4
+    assert data.thrust.source == "setpoint+latency" and "2.0 ms" in data.notes[0]
+    np.testing.assert_allclose(data.thrust.t_s[:3], [0.002, 0.012, 0.022], atol=1e-9)
 
 
 def test_bad_logs_are_refused(tmp_path):
