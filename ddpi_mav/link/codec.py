@@ -236,7 +236,7 @@ def boot_time_getter(msg_cls: type) -> Callable[[Any], float | None]:
     pinger's clock (a reply echoes the sender's ``time_usec``), so it never counts.
     """
     names = msg_cls.fieldnames
-    if getattr(msg_cls, "name", "") in _FOREIGN_CLOCK_MESSAGES:
+    if getattr(msg_cls, "msgname", "") in _FOREIGN_CLOCK_MESSAGES:
         return _no_boot_time
     if "time_boot_ms" in names:
         return lambda m: m.time_boot_ms * 1e-3
