@@ -153,9 +153,6 @@ def _flight_progress(bar: StageProgress, duration_s: float) -> Callable[[Any], N
 
 
 # -- the stages -------------------------------------------------------------------------------------
-#: exploration amplitudes of the demo's torque-mode collect: the recipe of the trainer's acceptance runs
-#: (tools/quad_pipeline.py, COLLECT["torque"]); everything else is `ddpi-mav collect`'s defaults
-EXPLORE_POS_AMP_M_S2, EXPLORE_ATT_AMP = 0.02, 0.004
 
 
 def pd_policy(hover_thrust: float) -> Any:
@@ -172,7 +169,7 @@ def collect(plan: DemoPlan, bar: StageProgress) -> Path:
 
     path = plan.out_dir / "collect.mcap"
     bar.stage(f"collect: PD + exploration on the spiral, {plan.collect_s:g} s, inner torque, {_timing(plan)}")
-    exploration = make_exploration(EXPLORE_POS_AMP_M_S2, EXPLORE_ATT_AMP, collect_cmd.EXPLORE_COUNT,
+    exploration = make_exploration(collect_cmd.EXPLORE_POS_AMP_M_S2, collect_cmd.EXPLORE_ATT_AMP, collect_cmd.EXPLORE_COUNT,
                                    collect_cmd.EXPLORE_BAND_RAD_S, plan.seed)
     res = fly_once(plan, path, "torque", plan.collect_s, pd_policy, exploration,
                    _flight_progress(bar, plan.collect_s), {"command": "collect"})

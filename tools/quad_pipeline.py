@@ -33,13 +33,11 @@ from ddpi_mav.commands.train import train_laws  # noqa: E402
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics  # noqa: E402
 
-#: exploration of the collects: the collect defaults (PD behaviour policy, 0.5-10 rad/s band) except, in
-#: torque mode, small amplitudes: position exploration drives the attitude reference (the position
-#: loop's attitude set-point) with accelerations the attitude critic cannot represent, and large
-#: attitude excursions couple into the weak yaw axis; both bias the attitude law (train --help).
+#: extra flags of the collects: none, the pipeline checks `collect`'s defaults (PD behaviour policy,
+#: 20 sines of 0.02 m/s^2 / 0.004 per axis in 0.5-10 rad/s; see ddpi_mav/commands/collect.py).
 ATT_PD: list[str] = []  # the PD flags of collect and of the PD baseline flights (empty: the defaults)
 COLLECT = {
-    "torque": ["--explore-pos-amp", "0.02", "--explore-att-amp", "0.004", *ATT_PD],
+    "torque": [*ATT_PD],
     "autopilot": [*ATT_PD],
 }
 #: the heavy vehicle: 50 % more mass, 30 % more inertia (same thrust and torque limits)

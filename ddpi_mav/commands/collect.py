@@ -10,15 +10,16 @@ from ddpi_mav.quad.behaviour import make_exploration
 HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along a reference, offboard, "
         "and log telemetry, set-points, reference and excitation to an MCAP file for `ddpi-mav train`.")
 
-#: Exploration defaults, measured on the stub (lockstep, 20 s spiral, seeds 0-2, PD without
-#: feed-forward): 20 sines of 0.35 m/s^2 in 0.5..10 rad/s = 1.1 m/s^2 RMS per axis (16x the seed's
-#: 0.07) keep the RMS position error over the last 10 s at 0.18-0.20 m in both inner modes (the PD
-#: alone lags the spiral by 0.12 m) with < 1 % of steps saturated; a 20 rad/s band makes the torque
-#: PD saturate, 0.6 m/s^2 reaches the tilt limit. 0.02 on the torques (0.063 RMS). From a 60 s
-#: torque collect, `ddpi-mav train` converges on both loops (position rank 60/60, cond 4.5e2;
-#: attitude rank 33/33, cond 24).
-EXPLORE_POS_AMP_M_S2 = 0.35
-EXPLORE_ATT_AMP = 0.02
+#: Exploration defaults, measured on the stub (lockstep, spiral, PD without feed-forward), as
+#: sum_{m=1}^{20} amp sin(w_m t) per axis with w_m in 0.5..10 rad/s (a band the loops respond
+#: to, unlike the seed's +-100 rad/s). 0.02 m/s^2 on u_p (0.063 RMS) and 0.004 on the torques:
+#: from one 60 s collect `ddpi-mav train` learns the position loop in 6 iterations within 4e-4 of
+#: the discounted-ARE gains (either inner mode) and, from a torque collect, the attitude loop in
+#: 10 iterations within 5e-3. Larger position exploration (0.35 m/s^2, 16x the seed's RMS) also
+#: identifies the position loop, but it drives the attitude reference with accelerations the
+#: attitude critic cannot represent and the attitude law comes out wrong (refused by `train`).
+EXPLORE_POS_AMP_M_S2 = 0.02
+EXPLORE_ATT_AMP = 0.004
 EXPLORE_COUNT = 20
 EXPLORE_BAND_RAD_S = (0.5, 10.0)
 

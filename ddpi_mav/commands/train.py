@@ -45,8 +45,8 @@ EPILOG = """defaults (--seed-settings: the seed's Q_e = 100 I6, R = I3, lambda =
   windows 10 ms; stop at a relative actor weight change < 1e-5. Reference positions are not in the bases
   (translation invariance); reference variables constant on the data (yaw_d, a constant climb rate) are dropped.
 data: the attitude loop needs an --inner torque log with small position exploration (position exploration drives
-  the attitude reference with accelerations the critic cannot represent): collect --inner torque
-  --explore-pos-amp 0.02 --explore-att-amp 0.004 trains both loops; --inner autopilot logs train the position loop."""
+  the attitude reference with accelerations the critic cannot represent): `collect --inner torque` with its default
+  exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop."""
 
 
 @dataclass

@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 
+from ddpi_mav.commands import collect as collect_cmd
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.link.px4_modes import decode_custom_mode
 from test_fly_support import StubProcess, free_udp_port, observe_vehicle, run_cli, tracking_error_from_log
@@ -76,7 +77,9 @@ def test_reference_and_excitation_topics_and_metadata(collected):
     loops = set(exc["loop"])
     assert loops == ({"position"} if inner == "autopilot" else {"position", "attitude"})
     pos_exc = exc["value"][exc["loop"] == "position"]
-    assert np.sqrt(np.mean(pos_exc**2)) > 0.5  # m/s^2: well above the seed's 0.07
+    # m/s^2: the default sum of 20 sines of amplitude a has an RMS of a sqrt(20 / 2) per axis
+    expected_rms = collect_cmd.EXPLORE_POS_AMP_M_S2 * np.sqrt(collect_cmd.EXPLORE_COUNT / 2)
+    assert 0.7 * expected_rms < np.sqrt(np.mean(pos_exc**2)) < 1.4 * expected_rms
     meta = log.metadata["ddpi"]
     assert json.loads(meta["trajectory"])["reference"]["name"] == "spiral"
     assert json.loads(meta["inner"])["mode"] == inner
