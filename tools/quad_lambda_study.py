@@ -27,8 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from ddpi_mav.commands.train import train_laws  # noqa: E402
 from ddpi_mav.quad import loops, model  # noqa: E402
+from ddpi_mav.quad.training import train_laws  # noqa: E402
 from ddpi_mav.quad.reference import Spiral  # noqa: E402
 from tools.quad_pipeline import ATT_PD, COLLECT, flight, rms_after  # noqa: E402
 

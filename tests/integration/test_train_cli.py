@@ -78,7 +78,7 @@ def test_several_logs_combine(logs, tmp_path):
 
 
 def test_a_value_that_is_not_positive_definite_is_refused():
-    from ddpi_mav.commands.train import _check_value
+    from ddpi_mav.quad.training import _check_value
     from ddpi_mav.errors import InsufficientExcitationError
     from ddpi_mav.quad.loops import basis_exponents
 
