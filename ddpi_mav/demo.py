@@ -12,8 +12,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import re
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -23,6 +21,7 @@ from typing import Any, TextIO
 
 from ddpi_mav.errors import DdpiError, FlightError
 from ddpi_mav.report.summary import DemoSummary, FlightPair, LoopResult, format_summary
+from ddpi_mav.stubproc import stub_process
 
 STUB_MODES = ("thread", "process")
 
@@ -95,22 +94,8 @@ def embedded_stub(speed: float | None, seed: int, mode: str = "thread") -> Itera
             stub.start()
             yield f"udpout://127.0.0.1:{stub.address[1]}"
         return
-    timing = ["--lockstep"] if speed is None else ["--speed", str(speed)]
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_stub", "--bind", "127.0.0.1:0", *timing, "--seed", str(seed)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        banner = proc.stdout.readline()
-        match = re.search(r"listening on udp [\d.]+:(\d+)", banner)
-        if match is None:
-            raise FlightError(f"the stub did not start: {banner.strip() or proc.stderr.read().strip()}")
-        yield f"udpout://127.0.0.1:{match.group(1)}"
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with stub_process(speed, seed) as url:
+        yield url
 
 
 # -- one flight -------------------------------------------------------------------------------------
@@ -179,7 +164,7 @@ def collect(plan: DemoPlan, bar: StageProgress) -> Path:
 
 def train(plan: DemoPlan, collect_log: Path, bar: StageProgress) -> tuple[list[LoopResult], Any, Path]:
     """Stage 2: both loops from the collect log (``ddpi-mav train``'s defaults), compared with the stub's model."""
-    from ddpi_mav.commands.train import train_laws
+    from ddpi_mav.quad.training import train_laws
 
     path = plan.out_dir / "laws.json"
     bar.stage(f"train: position and attitude loops from {collect_log.name} (policy iteration, no model)")

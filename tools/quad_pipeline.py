@@ -3,7 +3,7 @@
 Every flight is a real ``ddpi-mav collect`` / ``ddpi-mav fly`` process against a real
 ``sitl-stub`` process on loopback (lockstep: simulated time advances one 10 ms step per
 set-point, so the figures do not depend on the machine's load); training is
-:func:`ddpi_mav.commands.train.train_laws` on the MCAP logs. Prints the issue's acceptance
+:func:`ddpi_mav.quad.training.train_laws` on the MCAP logs. Prints the issue's acceptance
 figures::
 
     /work/venv/bin/python tools/quad_pipeline.py            # full: 60 s collects, 30 s flights
@@ -17,11 +17,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import re
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from ddpi_mav.commands.train import train_laws  # noqa: E402
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
+from ddpi_mav.quad.training import train_laws  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics  # noqa: E402
+from ddpi_mav.stubproc import stub_process  # noqa: E402
 
 #: extra flags of the collects: none, the pipeline checks `collect`'s defaults (PD behaviour policy,
 #: 20 sines of 0.02 m/s^2 / 0.004 per axis in 0.5-10 rad/s; see ddpi_mav/commands/collect.py).
@@ -46,32 +45,10 @@ BARS = {"position_iterations": 6, "attitude_iterations": 10, "gain_error": 1e-2,
         "autopilot_ratio": 5.0, "torque_rms_m": 0.05, "torque_ratio": 3.0}
 
 
-@contextlib.contextmanager
-def stub_process(config: Path | None = None, lockstep: bool = True, speed: float = 1.0) -> Iterator[str]:
-    """A ``sitl-stub`` subprocess on an ephemeral loopback port; yields the client URL."""
-    cmd = [sys.executable, "-m", "sitl_stub", "--bind", "127.0.0.1:0"]
-    cmd += ["--lockstep"] if lockstep else ["--speed", str(speed)]
-    cmd += ["--config", str(config)] if config is not None else []
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        banner = proc.stdout.readline()
-        match = re.search(r"listening on udp [\d.]+:(\d+)", banner)
-        if match is None:
-            raise RuntimeError(f"the stub did not start: {banner.strip() or proc.stderr.read().strip()}")
-        yield f"udpout://127.0.0.1:{match.group(1)}"
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def flight(command: str, out: Path, inner: str, duration_s: float, extra: list[str], config: Path | None,
            timeout_s: float = 600.0) -> Path:
     """One ``ddpi-mav collect|fly`` against a fresh stub; the log path (RuntimeError if it failed)."""
-    with stub_process(config) as url:
+    with stub_process(config=config, cwd=ROOT) as url:
         cmd = [sys.executable, "-m", "ddpi_mav.cli", command, "--connect", url, "--inner", inner,
                "--duration-s", str(duration_s), "-o", str(out), "--quiet", *extra]
         res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s)
