@@ -35,7 +35,10 @@ EPILOG = """defaults (--seed-settings: the seed's Q_e = 100 I6, R = I3, lambda =
   (translation invariance); reference variables constant on the data (yaw_d, a constant climb rate) are dropped.
 data: the attitude loop needs an --inner torque log with small position exploration (position exploration drives
   the attitude reference with accelerations the critic cannot represent): `collect --inner torque` with its default
-  exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop."""
+  exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop.
+noisy sensors: --smooth-hz 5 low-passes the measured states (zero phase, per segment) before training; off by
+  default (on noise-free 15 s logs it costs position gain accuracy, 9e-4 -> 1.6e-2). With the stub's noise
+  (2 mm, 1 cm/s, 1 mrad, 5 mrad/s) it trains the position loop from logs with --explore-pos-amp 0.35 (none do without)."""
 
 
 def _number(text: str, zero_ok: bool) -> float:
@@ -92,6 +95,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--critic-degree", type=_degree, default=None, metavar="D", help="critic polynomial degrees 2..D")
     g.add_argument("--actor-degree", type=_degree, default=None, metavar="D", help="actor polynomial degrees 1..D")
     g.add_argument("--window-s", type=_positive, default=None, metavar="T", help="integration window, s")
+    g.add_argument("--smooth-hz", action="append", type=_per_loop(_non_negative, "--smooth-hz"), default=[],
+                   metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training (0 = off)")
     g.add_argument("--seed-settings", action="store_true",
                    help="start from the seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop)")
     g.add_argument("--attitude-structure", choices=("per-axis", "joint"), default=None,
@@ -114,6 +119,7 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
         per_axis = None if args.attitude_structure is None else args.attitude_structure == "per-axis"
         out[loop] = loops.settings_with(s, Q_e=pick(args.qe), R=pick(args.r), discount=pick(args.discount),
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
+                                        smooth_hz=pick(args.smooth_hz),
                                         per_axis=per_axis if loop == "attitude" else None,
                                         keep_unconverged=True if args.keep_unconverged else None)
     return out

@@ -22,6 +22,7 @@ from ddpi_mav import frames
 from ddpi_mav.errors import DataError, LogFormatError
 from ddpi_mav.flightlog import FlightLog
 from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.smoothing import lowpass_zero_phase
 from ddpi_mav.link.px4_modes import decode_custom_mode
 from ddpi_mav.quad import loops
 
@@ -38,6 +39,8 @@ TRACK_PHASE = "track"
 ECHO_FRACTION = 0.5
 #: an echo is matched to a set-point sent at most this long before it (vehicle s)
 MAX_ECHO_LATENCY_S = 0.2
+#: smoothing (``smooth_hz``) filters this many cutoff periods of telemetry beyond each segment end
+EDGE_PERIODS = 2.0
 
 
 @dataclass(frozen=True)
@@ -329,18 +332,51 @@ def _segment_masks(data: FlightData, t: FloatArray, inputs: Inputs) -> list[NDAr
     return [k for k in masks if k.sum() >= 3]
 
 
-def position_pieces(data: FlightData) -> list[PositionPiece]:
-    """Position-loop segments: states, reference and the mean thrust along the measured body z axis."""
+def position_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[PositionPiece]:
+    """Position-loop segments: states, reference and the mean thrust along the measured body z axis.
+
+    ``smooth_hz`` > 0 low-passes the measured position, velocity and attitude of each segment
+    (zero phase, :func:`_smoothed_span`) before the realised input is built on them.
+    """
     out = []
+    euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
     for k in _segment_masks(data, data.t_pos_s, data.thrust):
-        t = data.t_pos_s[k]
-        euler = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), t)
+        span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
+        t = data.t_pos_s[span]
+        p, v, euler = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all))
         b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
         tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
+        i = np.flatnonzero(keep)
+        t, tb = t[keep], tb[i[0]:i[-1]]
         p_d, v_d = _reference_at(data, t)
-        out.append(PositionPiece(t, loops.position_state(data.p_ned_m[k], data.v_ned_m_s[k]),
-                                 loops.position_state(p_d, v_d), tb))
+        out.append(PositionPiece(t, loops.position_state(p[keep], v[keep]), loops.position_state(p_d, v_d), tb))
     return out
+
+
+def _smoothed_span(t_all: FloatArray, k: NDArray[np.bool_], smooth_hz: float) -> tuple[slice, NDArray[np.bool_]]:
+    """Samples to filter for the segment ``k`` (a run of ``t_all``) and, among them, the ones to train on.
+
+    The filter runs over the segment extended by ``EDGE_PERIODS`` cutoff periods of the
+    surrounding telemetry (never across a gap), so its edge transients fall outside the
+    segment; where the log offers no such margin the segment loses its ends instead.
+    ``smooth_hz`` <= 0: the segment itself, all kept.
+    """
+    idx = np.flatnonzero(k)
+    i0, i1 = int(idx[0]), int(idx[-1])
+    if smooth_hz <= 0:
+        return slice(i0, i1 + 1), np.ones(i1 - i0 + 1, bool)
+    margin = EDGE_PERIODS / smooth_hz
+    dt = np.diff(t_all)
+    ok = dt <= GAP_FACTOR * float(np.median(dt))  # ok[j]: no gap between samples j and j+1
+    lo = i0
+    while lo > 0 and ok[lo - 1] and t_all[i0] - t_all[lo - 1] <= margin:
+        lo -= 1
+    hi = i1
+    while hi < len(t_all) - 1 and ok[hi] and t_all[hi + 1] - t_all[i1] <= margin:
+        hi += 1
+    t = t_all[lo:hi + 1]
+    lo_t, hi_t = max(t[0] + margin, t_all[i0]), min(t[-1] - margin, t_all[i1])
+    return slice(lo, hi + 1), (t >= lo_t - 1e-9) & (t <= hi_t + 1e-9)
 
 
 def position_trajectories(pieces: list[PositionPiece], gain: loops.ThrustGain) -> list[Trajectory]:
@@ -349,8 +385,11 @@ def position_trajectories(pieces: list[PositionPiece], gain: loops.ThrustGain) -
             for p in pieces]
 
 
-def attitude_trajectories(data: FlightData) -> list[Trajectory]:
+def attitude_trajectories(data: FlightData, smooth_hz: float = 0.0) -> list[Trajectory]:
     """Attitude-loop trajectories ``X = [x_a - x_ad, x_ad]`` (angle errors wrapped), ``u`` = applied torques.
+
+    ``smooth_hz`` > 0 low-passes the measured angles and body rates of each segment (zero phase,
+    :func:`_smoothed_span`); the applied torques are known exactly and are not filtered.
 
     DataError when the log has no torque inputs (flown with the autopilot's attitude controller).
     """
@@ -359,15 +398,21 @@ def attitude_trajectories(data: FlightData) -> list[Trajectory]:
                         "autopilot's attitude controller acted, not ours); the attitude loop needs an --inner torque log")
     out = []
     ref_euler = np.unwrap(data.ref_euler_rad, axis=0)
+    euler_all = np.unwrap(data.euler_rad, axis=0)
     for k in _segment_masks(data, data.t_att_s, data.torque):
         t = data.t_att_s[k]
         kr = _window(data.t_ref_s, t[0] - 0.5, t[-1] + 0.5)
         if not np.all(np.isfinite(ref_euler[kr])) or not np.all(np.isfinite(data.ref_euler_rate_rad_s[kr])):
             raise LogFormatError(f"{data.source}: /ddpi/reference lacks euler_d_rad / euler_rate_d_rad_s")
-        e_d = _on_grid(data.t_ref_s[kr], ref_euler[kr], t)
-        r_d = _on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
-        x = loops.attitude_state_from_body_rates(data.euler_rad[k], data.omega_frd_rad_s[k])
+        span, keep = _smoothed_span(data.t_att_s, k, smooth_hz)
+        ts = data.t_att_s[span]
+        euler, omega = (lowpass_zero_phase(ts, a[span], smooth_hz) for a in (euler_all, data.omega_frd_rad_s))
+        x = loops.attitude_state_from_body_rates(euler, omega)[keep]
+        t = ts[keep]
+        e_d, r_d = _on_grid(data.t_ref_s[kr], ref_euler[kr], t), _on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
         x_d = loops.attitude_state(frames.wrap_pi(e_d), r_d)
-        u = loops.hold_means(t, data.torque.t_s, data.torque.values)
+        u = loops.hold_means(ts, data.torque.t_s, data.torque.values)
+        i = np.flatnonzero(keep)
+        u = u[i[0]:i[-1]]
         out.append(Trajectory(t, loops.augmented(x, x_d, loops.ANGLE_INDICES), u))
     return out

@@ -194,6 +194,7 @@ class LoopSettings:
     max_iter: int = 30
     per_axis: bool = False  # attitude: learn roll, pitch, yaw separately (see DEFAULTS)
     keep_unconverged: bool = False  # keep a law whose policy iteration did not converge
+    smooth_hz: float = 0.0  # zero-phase low-pass of the measured states before training (Hz; 0 = off)
 
     def Q_matrix(self) -> FloatArray:
         return np.diag(np.asarray(self.Q_e, float))
@@ -204,7 +205,8 @@ class LoopSettings:
     def describe(self) -> dict[str, Any]:
         return {"Q_e_diag": list(self.Q_e), "R_diag": list(self.R), "lambda": self.discount,
                 "critic_degrees": list(self.critic_degrees), "actor_degrees": list(self.actor_degrees),
-                "window_s": self.window_s, "tol": self.tol, "max_iter": self.max_iter, "per_axis": self.per_axis}
+                "window_s": self.window_s, "tol": self.tol, "max_iter": self.max_iter, "per_axis": self.per_axis,
+                "smooth_hz": self.smooth_hz}
 
 
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)

@@ -105,7 +105,7 @@ def train_laws(
 # -- fitting one loop -------------------------------------------------------------------------------
 def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, say) -> ControlLaw:
     """The position law from the tracking segments of every log (realised u_p, gain estimated first)."""
-    pieces = [(d, p) for d in data for p in dataset.position_pieces(d)]
+    pieces = [(d, p) for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
     _enough("position", [p.t_s for _, p in pieces])
     gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for _, p in pieces])
     say(f"position loop: thrust gain {gain.accel_per_thrust_m_s2:.5f} m/s^2 per unit thrust (hover thrust "
@@ -124,7 +124,7 @@ def fit_attitude(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     if not torque_logs:
         raise DdpiError("no torque data: every log was flown with the autopilot's attitude controller "
                         "(--inner autopilot); collect with --inner torque to learn the attitude loop")
-    trajs = [t for d in torque_logs for t in dataset.attitude_trajectories(d)]
+    trajs = [t for d in torque_logs for t in dataset.attitude_trajectories(d, settings.smooth_hz)]
     _enough("attitude", [t.t for t in trajs])
     gains = _behaviour("attitude", torque_logs)
     if not settings.per_axis:
