@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ddpi_mav.errors import LawsFormatError
+from ddpi_mav.jsonsafe import finite_json
 from ddpi_mav.learn.basis import PolynomialBasis, linear_gain
 
 FORMAT = "ddpi-mav/laws"
@@ -110,7 +111,7 @@ class ControlLaw:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the LAW object of the laws file)."""
         K, K_d = self.linear_gains()
-        return _finite_json(
+        return finite_json(
             {
                 "loop": self.loop,
                 "state_names": list(self.state_names),
@@ -188,7 +189,7 @@ class ControlLaws:
         for loop in LOOPS:
             law = getattr(self, loop)
             out[loop] = None if law is None else law.to_dict()
-        out["meta"] = _finite_json(self.meta)
+        out["meta"] = finite_json(self.meta)
         return out
 
     @classmethod
@@ -283,20 +284,3 @@ def _opt_float(value: Any, loop: str, what: str) -> float | None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise LawsFormatError(f"{loop} law: {what} must be a number")
     return float(value)
-
-
-def _finite_json(obj: Any) -> Any:
-    """Replace non-finite floats (JSON has none) by None, recursively; numpy scalars to Python."""
-    if isinstance(obj, dict):
-        return {str(k): _finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_json(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _finite_json(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from ddpi_mav.flightlog import FlightLog, TopicData
 from ddpi_mav.flightlog import schema as topics
 from ddpi_mav.frames import wrap_pi
+from ddpi_mav.jsonsafe import finite_json
 from ddpi_mav.offboard.timing import LoopStats
 
 FloatArray = NDArray[np.float64]
@@ -264,18 +265,3 @@ def comparison(flight: FlightMetrics, baseline: FlightMetrics) -> dict[str, floa
 
 def _ratio(num: float, den: float) -> float:
     return num / den if den > 0 and math.isfinite(num) and math.isfinite(den) else math.nan
-
-
-def finite_json(obj: Any) -> Any:
-    """JSON-ready copy: non-finite floats -> None, numpy scalars -> Python, tuples -> lists."""
-    if isinstance(obj, dict):
-        return {str(k): finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite_json(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return finite_json(obj.tolist())
-    if isinstance(obj, np.generic):
-        return finite_json(obj.item())
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
