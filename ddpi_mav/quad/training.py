@@ -21,7 +21,7 @@ from ddpi_mav import __version__
 from ddpi_mav.errors import DataError, DdpiError, InsufficientExcitationError
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
-from ddpi_mav.learn import dataset
+from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
 from ddpi_mav.quad import loops
 

@@ -6,7 +6,7 @@ import pytest
 from ddpi_mav import frames
 from ddpi_mav.errors import DataError, LogFormatError
 from ddpi_mav.flightlog import FlightLogWriter, read_flight_log
-from ddpi_mav.learn import dataset
+from ddpi_mav.quad import dataset
 from ddpi_mav.link.codec import MavlinkCodec
 from ddpi_mav.link.px4_modes import encode_custom_mode
 from ddpi_mav.quad import loops
@@ -54,7 +54,7 @@ def write_log(path, duration_s=12.0, kind="attitude", vehicle_type=2, gap=None, 
     rates = frames.body_rates_from_euler_rates(eu, np.gradient(eu, t_tel, axis=0))
     host = lambda t: HOST0 + int(round(t * 1e9))  # noqa: E731
     meta = {"behaviour": BEHAVIOUR, "inner": {"mode": "autopilot" if kind == "attitude" else "torque"}}
-    with FlightLogWriter(path, metadata=meta) as log:
+    with FlightLogWriter(path, metadata=meta, chunk_size=32 * 1024) as log:  # several chunks, whatever the wall time
         for t in np.arange(0.0, duration_s, 1.0):
             mode = "HOLD" if hold_at is not None and t >= hold_at else "OFFBOARD"
             log.write_mavlink(mav.heartbeat_encode(vehicle_type, 12, 129, encode_custom_mode(mode), 4, 3), host(t + 1e-4))
