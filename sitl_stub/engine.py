@@ -13,7 +13,7 @@ from typing import Callable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_stub import handlers
+from sitl_stub import handlers, statustext
 from sitl_stub.autopilot import HEARTBEAT, Actuation, Autopilot, StatusText
 from sitl_stub.codec import Codec
 from sitl_stub.dynamics import Quadrotor
@@ -95,6 +95,7 @@ class Engine:
         self._act = Actuation()
         self._obs: Observation | None = None
         self._snapshot = (0, self.plant.x, self.plant.landed, self._act)
+        self._text_ids = statustext.TextIds()
 
     @property
     def t_s(self) -> float:
@@ -121,7 +122,8 @@ class Engine:
             if ev == HEARTBEAT:
                 beat = True
             elif isinstance(ev, StatusText):
-                self.send(self.mav.statustext_encode(ev.severity, ev.text.encode()[:50]))
+                for c in statustext.split(ev.severity, ev.text, self._text_ids.take()):
+                    self.send(self.mav.statustext_encode(c.severity, c.text, c.id, c.chunk_seq))
         self.autopilot.events.clear()
         if beat:
             self.heartbeat()

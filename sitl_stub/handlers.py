@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_stub import quat
+from sitl_stub import ftp, quat
 from sitl_stub.autopilot import StatusText
 from sitl_stub.modes import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, Mode
 from sitl_stub.setpoints import ActuatorTarget, AttitudeTarget, PositionTarget
@@ -254,6 +254,15 @@ def _ping(eng: "Engine", m) -> int:
     return 0
 
 
+def _file_transfer(eng: "Engine", m) -> int:
+    """MAVLink FTP: answered at once as PX4 does for a vehicle without files (see ``ftp``)."""
+    if m.target_network == 0 and _for_us(eng, m.target_system, m.target_component):
+        out = ftp.reply(bytes(m.payload))
+        if out is not None:
+            eng.send(eng.mav.file_transfer_protocol_encode(0, m.get_srcSystem(), m.get_srcComponent(), list(out)))
+    return 0
+
+
 def _setup_signing(eng: "Engine", m) -> int:
     """Key change: only while signing is on (so the frame was verified), the target is us, and disarmed."""
     if eng.codec.signing and m.target_system == eng.sysid and not eng.autopilot.armed:
@@ -279,6 +288,7 @@ HANDLERS: dict[int, Callable[["Engine", object], int]] = {
     mavlink2.MAVLINK_MSG_ID_TIMESYNC: _timesync,
     mavlink2.MAVLINK_MSG_ID_PING: _ping,
     mavlink2.MAVLINK_MSG_ID_SETUP_SIGNING: _setup_signing,
+    mavlink2.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _file_transfer,
 }
 
 
