@@ -261,8 +261,11 @@ class Autopilot:
             c = target.controls
             return Actuation(c[3], (c[0], c[1], c[2]))
         if mode is Mode.OFFBOARD and isinstance(target, PositionTarget):
-            return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2,
-                                          target.yaw_rad, target.yaw_rate_rad_s)
+            # PX4 PositionControl: an ignored yaw is the current yaw (no heading error; the rate loop holds
+            # it), so a yaw rate set-point turns the vehicle at that rate (feed-forward only)
+            yaw = target.yaw_rad if math.isfinite(target.yaw_rad) else quat.yaw_of(x[6:10])  # type: ignore[arg-type]
+            return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2, yaw,
+                                          target.yaw_rate_rad_s)
         (hn, he, hd), yaw = self._hold
         nan = math.nan
         if mode is Mode.TAKEOFF:

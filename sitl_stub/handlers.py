@@ -11,10 +11,10 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_stub import ftp, quat
+from sitl_stub import ftp
 from sitl_stub.autopilot import StatusText
 from sitl_stub.modes import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, Mode
-from sitl_stub.setpoints import ActuatorTarget, AttitudeTarget, PositionTarget
+from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, PositionTarget, local_ned_target
 from sitl_stub.px4params import decode_wire_value
 
 if TYPE_CHECKING:
@@ -159,17 +159,8 @@ def _set_actuator_control_target(eng: "Engine", m) -> int:
     return _accept(eng, ActuatorTarget((c[0], c[1], c[2], c[3])))
 
 
-def _masked(values: tuple, mask: int, first_bit: int) -> tuple:
-    return tuple(math.nan if mask & (1 << (first_bit + k)) else float(v) for k, v in enumerate(values))
-
-
-def _yawed(v: tuple, psi: float) -> tuple:
-    """A body-frame (yaw only) vector in NED."""
-    c, s = math.cos(psi), math.sin(psi)
-    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
-
-
 def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
+    """SET_POSITION_TARGET_GLOBAL_INT (converted to local NED by the caller)."""
     mask = m.type_mask
     if not frame_ok:
         eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, f"Offboard: frame {m.coordinate_frame} unsupported"))
@@ -177,24 +168,20 @@ def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
     if mask & mavlink2.POSITION_TARGET_TYPEMASK_FORCE_SET:
         eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, "Offboard: force set-points not supported"))
         return 0
-    pos, vel, acc = _masked(p, mask, 0), _masked((m.vx, m.vy, m.vz), mask, 3), _masked((m.afx, m.afy, m.afz), mask, 6)
-    if all(not math.isfinite(v) for v in (*pos, *vel, *acc)):
-        return 0
-    yaw = math.nan if mask & 1024 else float(m.yaw)
-    yaw_rate = math.nan if mask & 2048 else float(m.yaw_rate)
-    if m.coordinate_frame == mavlink2.MAV_FRAME_BODY_NED:
-        x = eng.plant.x
-        psi = quat.yaw_of(x[6:10])  # type: ignore[arg-type]
-        pos = tuple(a + b for a, b in zip(x[0:3], _yawed(pos, psi)))
-        vel, acc = _yawed(vel, psi), _yawed(acc, psi)
-    return _accept(eng, PositionTarget(pos, vel, acc, yaw, yaw_rate))  # type: ignore[arg-type]
+    target = local_ned_target(MAV_FRAME_LOCAL_NED, mask, p, (m.vx, m.vy, m.vz), (m.afx, m.afy, m.afz), m.yaw,
+                              m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
+    return _accept(eng, target) if isinstance(target, PositionTarget) else 0
 
 
 def _set_position_target_local_ned(eng: "Engine", m) -> int:
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
-    ok = m.coordinate_frame in (mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_NED)
-    return _position_target(eng, m, (m.x, m.y, m.z), ok)
+    target = local_ned_target(m.coordinate_frame, m.type_mask, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
+                              (m.afx, m.afy, m.afz), m.yaw, m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
+    if isinstance(target, str):
+        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, target))
+        return 0
+    return _accept(eng, target)
 
 
 def _set_position_target_global_int(eng: "Engine", m) -> int:

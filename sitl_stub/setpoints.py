@@ -39,6 +39,54 @@ class PositionTarget:
 
 Target = AttitudeTarget | ActuatorTarget | PositionTarget
 
+MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_NED = 1, 8
+FORCE_SET = 512  # POSITION_TARGET_TYPEMASK_FORCE_SET
+YAW_IGNORE, YAW_RATE_IGNORE = 1024, 2048
+
+
+def _masked(values: Vec3, mask: int, first_bit: int) -> Vec3:
+    """NaN where the type_mask ignores a component (bits first_bit .. first_bit + 2)."""
+    return tuple(math.nan if mask & (1 << (first_bit + k)) else float(v)  # type: ignore[return-value]
+                 for k, v in enumerate(values))
+
+
+def _body_vector(values: Vec3, mask: int, first_bit: int) -> Vec3 | None:
+    """A body-frame vector with ignored components as 0, or None when any component is ignored (PX4 rule)."""
+    if mask & (7 << first_bit):
+        return None
+    return (float(values[0]), float(values[1]), float(values[2]))
+
+
+def _yaw_rotated(v: Vec3, psi: float) -> Vec3:
+    c, s = math.cos(psi), math.sin(psi)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
+def local_ned_target(frame: int, mask: int, p: Vec3, v: Vec3, a: Vec3, yaw: float, yaw_rate: float,
+                     q_wxyz: quat.Quat) -> PositionTarget | str:
+    """SET_POSITION_TARGET_LOCAL_NED as PX4 v1.14 ``mavlink_receiver`` decodes it, or the refusal text.
+
+    LOCAL_NED: position/velocity/acceleration in NED as given. BODY_NED: positions ignored, velocity
+    rotated by the current yaw only, acceleration by the full attitude ``q_wxyz`` (body -> NED); a vector
+    with any component ignored is ignored whole. Every other frame (LOCAL_OFFSET_NED, BODY_OFFSET_NED
+    included) is unsupported. Yaw / yaw rate are NaN where ignored."""
+    if frame == MAV_FRAME_LOCAL_NED:
+        pos, vel, acc = _masked(p, mask, 0), _masked(v, mask, 3), _masked(a, mask, 6)
+    elif frame == MAV_FRAME_BODY_NED:
+        nan3 = (math.nan, math.nan, math.nan)
+        vb, ab = _body_vector(v, mask, 3), _body_vector(a, mask, 6)
+        pos = nan3
+        vel = nan3 if vb is None else _yaw_rotated(vb, quat.yaw_of(q_wxyz))
+        acc = nan3 if ab is None else quat.rotate_to_body(quat.conj(q_wxyz), ab)
+    else:
+        return f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {frame} unsupported"
+    if any(math.isfinite(c) for c in acc) and mask & FORCE_SET:
+        return "SET_POSITION_TARGET_LOCAL_NED force not supported"
+    if not any(math.isfinite(c) for c in (*pos, *vel, *acc)):
+        return "SET_POSITION_TARGET_LOCAL_NED invalid"
+    return PositionTarget(pos, vel, acc, math.nan if mask & YAW_IGNORE else float(yaw),
+                          math.nan if mask & YAW_RATE_IGNORE else float(yaw_rate))
+
 
 @dataclass(frozen=True)
 class Applied:
