@@ -15,12 +15,12 @@ from sitl_stub.control import AttitudeController, AttitudeGains, PositionControl
 from sitl_stub.dynamics import REST_STATE, State
 from sitl_stub.modes import (ACCEPTED, LANDED_IN_AIR, LANDED_ON_GROUND, LANDED_TAKEOFF, LANDING,
                              SEVERITY_CRITICAL, SEVERITY_INFO, TEMPORARILY_REJECTED, Mode)
+from sitl_stub.navigator import Navigator, RtlPhase
 from sitl_stub.px4params import ParamTable
 from sitl_stub.setpoints import (ActuatorTarget, Applied, AttitudeTarget, PositionTarget, Target,
                                  normalise_target)
 
 TAKEOFF_ACCEPT_M = 0.1  # altitude error at which TAKEOFF completes and switches to HOLD
-RTL_ACCEPT_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -71,9 +71,8 @@ class Autopilot:
         self._latest: Target | None = None
         self._pending: Target | None = None
         self._active: Target | None = None
-        self._hold: tuple[Vec3, float] = ((0.0, 0.0, 0.0), 0.0)
         self._takeoff_d = 0.0
-        self._rtl_landing = False
+        self.nav = Navigator(params, dt_s)
         self._param_version = -1
         self._refresh_params()
 
@@ -93,7 +92,7 @@ class Autopilot:
             return LANDED_TAKEOFF
         if landed:
             return LANDED_ON_GROUND
-        if self.armed and (self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl_landing)):
+        if self.armed and (self.mode is Mode.LAND or (self.mode is Mode.RTL and self.nav.phase is RtlPhase.LAND)):
             return LANDING
         return LANDED_IN_AIR
 
@@ -134,7 +133,7 @@ class Autopilot:
         self._flight = _Flight(armed_at_s=t)
         self.att.reset()
         self.pos.reset()
-        self._latch_hold()
+        self.nav.latch(self._x, (0.0, 0.0))
         self.events.append(HEARTBEAT)
         self._text(SEVERITY_INFO, "Armed by external command")
         return ACCEPTED
@@ -185,15 +184,28 @@ class Autopilot:
             return
         self.mode = mode
         self.pos.reset()
-        self._latch_hold()
-        self._rtl_landing = False
+        self.nav.latch(self._x, (self._x[3], self._x[4]))
+        if mode is Mode.RTL:
+            self.nav.start_rtl(self._x[0:3], self._landed)  # type: ignore[arg-type]
         if mode is Mode.OFFBOARD:
             self._pending = self._latest
         self.events.append(HEARTBEAT)
 
-    def _latch_hold(self) -> None:
-        x = self._x
-        self._hold = ((x[0], x[1], x[2]), quat.yaw_of(x[6:10]))  # type: ignore[arg-type]
+    def orbit(self, radius: float, speed: float, yaw_behaviour: float, center_ne: tuple[float, float], d_m: float,
+              t: float) -> int:
+        """DO_ORBIT: PX4 switches a multicopter to ORBIT (``sitl_stub.orbit``); NaN centre/altitude: here."""
+        self.nav.start_orbit(radius, speed, yaw_behaviour, center_ne, d_m, self._x)
+        self._enter(Mode.ORBIT)
+        return ACCEPTED
+
+    def reposition(self, p_ned_m: Vec3, yaw_rad: float, speed_m_s: float, change_mode: bool, t: float) -> int:
+        """DO_REPOSITION: PX4's commander switches to Hold if asked; the navigator moves there only while armed
+        (``Navigator.reposition``)."""
+        if change_mode:
+            self._enter(Mode.HOLD)
+        if self.armed and self.mode is Mode.HOLD:
+            self.nav.reposition(p_ned_m, yaw_rad, speed_m_s, self._x)
+        return ACCEPTED
 
     # --- set-points ---------------------------------------------------------------------------
     def setpoint(self, target: Target, t: float) -> None:
@@ -239,7 +251,7 @@ class Autopilot:
                 self.disarm(t, reason="auto disarm on land")
         if self.mode is Mode.TAKEOFF and self.armed and abs(x[2] - self._takeoff_d) < TAKEOFF_ACCEPT_M:
             self._enter(Mode.HOLD)
-            self._hold = ((self._hold[0][0], self._hold[0][1], self._takeoff_d), self._hold[1])
+            self.nav.hold = ((self.nav.hold[0][0], self.nav.hold[0][1], self._takeoff_d), self.nav.hold[1])
 
     def _offboard_lost(self) -> None:
         action = int(self.params["COM_OBL_RC_ACT"])
@@ -266,22 +278,12 @@ class Autopilot:
             yaw = target.yaw_rad if math.isfinite(target.yaw_rad) else quat.yaw_of(x[6:10])  # type: ignore[arg-type]
             return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2, yaw,
                                           target.yaw_rate_rad_s)
-        (hn, he, hd), yaw = self._hold
-        nan = math.nan
-        if mode is Mode.TAKEOFF:
-            return self._position_control(x, (hn, he, self._takeoff_d), (0, 0, 0), (nan,) * 3, yaw,
-                                          climb_max=self.params["MPC_TKO_SPEED"])
-        if mode is Mode.RTL and not self._rtl_landing:
-            if math.hypot(x[0], x[1]) < RTL_ACCEPT_M:
-                self._rtl_landing = True
-                self._hold = ((0.0, 0.0, hd), yaw)
-            return self._position_control(x, (0.0, 0.0, hd), (0, 0, 0), (nan,) * 3, yaw)
-        if landed:
+        target = self.nav.auto_target(mode, x, landed, self._takeoff_d)
+        if target is None:
             self.pos.reset()
             return Actuation()  # on the ground: motors at idle
-        if mode in (Mode.LAND, Mode.RTL):
-            return self._position_control(x, (hn, he, nan), (0, 0, self.params["MPC_LAND_SPEED"]), (nan,) * 3, yaw)
-        return self._position_control(x, (hn, he, hd), (0, 0, 0), (nan,) * 3, yaw)  # HOLD, POSCTL, ALTCTL
+        return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2, target.yaw_rad,
+                                      climb_max=target.climb_max_m_s)
 
     def _attitude_control(self, x: State, target: AttitudeTarget) -> Actuation:
         q = x[6:10]
@@ -298,7 +300,7 @@ class Autopilot:
                           yaw_rate: float = math.nan, climb_max: float | None = None) -> Actuation:
         p, v, q = x[0:3], x[3:6], x[6:10]
         if not math.isfinite(yaw_sp):
-            yaw_sp = self._hold[1]
+            yaw_sp = self.nav.hold[1]
         if all(not math.isfinite(c) for c in (*p_sp, *v_ff)):
             a_sp = tuple(c if math.isfinite(c) else 0.0 for c in a_ff)
         else:

@@ -12,15 +12,15 @@ from typing import TYPE_CHECKING, Callable
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import ftp
+from sitl_stub.commands import command
 from sitl_stub.autopilot import StatusText
-from sitl_stub.modes import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, Mode
+from sitl_stub.modes import DENIED, SEVERITY_CRITICAL, Mode
 from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, PositionTarget, local_ned_target
 from sitl_stub.px4params import decode_wire_value
 
 if TYPE_CHECKING:
     from sitl_stub.engine import Engine
 
-FORCE_MAGIC = 21196
 CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -32,82 +32,11 @@ GLOBAL_FRAMES_AMSL = (0, 5)  # MAV_FRAME_GLOBAL(_INT)
 GLOBAL_FRAMES_REL = (3, 6, 10, 11)  # relative-altitude and terrain frames (terrain taken as home altitude)
 
 
-def _round(v: float) -> int | None:
-    return int(round(v)) if math.isfinite(v) else None
-
-
 def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
     return ts in (0, eng.sysid) and tc in (0, eng.compid)
 
 
 # --- commands ---------------------------------------------------------------------------------
-def _arm(eng: "Engine", p: tuple) -> tuple[int, list]:
-    arm, force = _round(p[0]), _round(p[1]) == FORCE_MAGIC
-    if arm == 1:
-        return eng.autopilot.arm(eng.t_s, force), []
-    if arm == 0:
-        return eng.autopilot.disarm(eng.t_s, force), []
-    return DENIED, []
-
-
-def _do_set_mode(eng: "Engine", p: tuple) -> tuple[int, list]:
-    base = _round(p[0])
-    if base is None or not base & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-        return DENIED, []  # legacy base-mode-only requests are not mapped
-    return eng.autopilot.set_mode(Mode.from_px4(_round(p[1]) or 0, _round(p[2]) or 0), eng.t_s), []
-
-
-def _request(eng: "Engine", msg_id: int | None) -> tuple[int, list]:
-    msg = eng.build(msg_id) if msg_id is not None else None
-    return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
-
-
-def _set_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
-    msg_id = _round(p[0])
-    ok = msg_id is not None and eng.set_interval(msg_id, p[1])
-    return (ACCEPTED if ok else FAILED), []
-
-
-def _get_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
-    msg_id = _round(p[0])
-    st = eng.streams.get(msg_id) if msg_id is not None else None
-    if st is None:
-        return (ACCEPTED, [eng.mav.message_interval_encode(msg_id or 0, 0)])
-    interval = -1 if st.interval_s is None else int(round(st.interval_s * 1e6))
-    return ACCEPTED, [eng.mav.message_interval_encode(msg_id, interval)]
-
-
-COMMANDS: dict[int, Callable[["Engine", tuple], tuple[int, list]]] = {
-    mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
-    mavlink2.MAV_CMD_DO_SET_MODE: _do_set_mode,
-    mavlink2.MAV_CMD_NAV_TAKEOFF: lambda e, p: (e.autopilot.takeoff(p[6], e.home.alt_m, e.t_s), []),
-    mavlink2.MAV_CMD_NAV_LAND: lambda e, p: (e.autopilot.set_mode(Mode.LAND, e.t_s), []),
-    mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda e, p: (e.autopilot.set_mode(Mode.RTL, e.t_s), []),
-    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: _set_interval,
-    mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: _get_interval,
-    mavlink2.MAV_CMD_REQUEST_MESSAGE: lambda e, p: _request(e, _round(p[0])),
-    mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
-    mavlink2.MAV_CMD_GET_HOME_POSITION: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_HOME_POSITION),
-    mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda e, p: (DENIED, []),  # PROTOCOL_VERSION not in the dialect
-}
-ANY_TARGET = (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION)
-
-
-def command(eng: "Engine", msg, cmd: int, params: tuple, ts: int, tc: int) -> None:
-    """Run a COMMAND_LONG/INT addressed to us and ACK it to the sender (UNSUPPORTED if unknown)."""
-    if cmd in ANY_TARGET:
-        if ts not in (0, eng.sysid):
-            return
-    elif ts != eng.sysid or tc not in (0, eng.compid):
-        return  # PX4 ignores commands for others (and target_system 0)
-    fn = COMMANDS.get(cmd)
-    result, followups = fn(eng, params) if fn else (UNSUPPORTED, [])
-    eng.stats.commands[cmd] = eng.stats.commands.get(cmd, 0) + 1
-    eng.send(eng.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-    for m in followups:
-        eng.send(m)
-
-
 def _command_long(eng: "Engine", m) -> int:
     p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
     command(eng, m, m.command, p, m.target_system, m.target_component)
@@ -115,7 +44,7 @@ def _command_long(eng: "Engine", m) -> int:
 
 
 def _command_int(eng: "Engine", m) -> int:
-    p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
+    p = (m.param1, m.param2, m.param3, m.param4, m.x * 1e-7, m.y * 1e-7, m.z)  # degE7 -> deg, as PX4
     command(eng, m, m.command, p, m.target_system, m.target_component)
     return 0
 

@@ -15,6 +15,7 @@ class Mode(Enum):
     MANUAL = (1, 0)
     ALTCTL = (2, 0)
     POSCTL = (3, 0)
+    ORBIT = (3, 1)  # POSCTL sub-mode ORBIT: entered by DO_ORBIT only
     READY = (4, 1)
     TAKEOFF = (4, 2)
     HOLD = (4, 3)
@@ -34,6 +35,8 @@ class Mode(Enum):
         """MAV_MODE_FLAG bits PX4 adds for this mode (besides CUSTOM_MODE_ENABLED and SAFETY_ARMED)."""
         if self.value[0] in (4, 6):
             return 4 | 8 | 16  # AUTO | GUIDED | STABILIZE
+        if self is Mode.ORBIT:
+            return 16  # attitude controlled, no manual input, not auto
         return 64 if self is Mode.ACRO else 64 | 16  # MANUAL_INPUT (| STABILIZE)
 
     @classmethod

@@ -63,6 +63,10 @@ def default_params(vehicle: VehicleParams, physics_rate_hz: float = 500.0) -> li
         Param("MPC_XY_VEL_P_ACC", 1.8), Param("MPC_XY_VEL_I_ACC", 0.4), Param("MPC_XY_VEL_D_ACC", 0.2),
         Param("MPC_Z_VEL_P_ACC", 4.0), Param("MPC_Z_VEL_I_ACC", 2.0),
         Param("MPC_XY_VEL_MAX", 12.0), Param("MPC_Z_VEL_MAX_UP", 3.0), Param("MPC_Z_VEL_MAX_DN", 1.5),
+        Param("MPC_XY_CRUISE", 5.0), Param("MPC_ACC_HOR", 3.0), Param("MPC_Z_V_AUTO_UP", 3.0),
+        Param("MPC_Z_V_AUTO_DN", 1.5), Param("MPC_LAND_ALT1", 10.0), Param("MPC_LAND_ALT2", 5.0),
+        Param("NAV_ACC_RAD", 2.0), Param("RTL_RETURN_ALT", 60.0),
+        Param("RTL_MIN_DIST", 10.0), Param("RTL_CONE_ANG", 45, i),
         Param("MC_ROLL_P", ATT_P_1_S[0]), Param("MC_PITCH_P", ATT_P_1_S[1]), Param("MC_YAW_P", ATT_P_1_S[2]),
         Param("MC_ROLLRATE_MAX", 220.0), Param("MC_PITCHRATE_MAX", 220.0), Param("MC_YAWRATE_MAX", 200.0),
     ]
