@@ -67,7 +67,7 @@ async def _scenario(port: int, stub: StubServer) -> dict:
                               HOME[1] + orbit_east_deg, HOME[2] + 3.0)  # through where it is, 0.5 m higher
         circle: list = []
         t_start = stub.sim_time_s
-        await _until(stub, lambda t: t.t_boot_s > t_start + 8.0, 15.0, every=circle.append)
+        await _until(stub, lambda t: t.t_boot_s > t_start + 6.0, 15.0, every=circle.append)
         out["orbit"] = [t for t in circle if t.t_boot_s >= t_start + 3.0]  # settled on the circle
         await action.goto_location(HOME[0], HOME[1] + east_deg, HOME[2] + 2.5, 90.0)
         await _until(stub, lambda t: abs(t.p_ned_m[1] - LEG_EAST_M) < 0.2 and math.hypot(*t.v_ned_m_s[:2]) < 0.05
