@@ -28,8 +28,7 @@ CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCO
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reported as PX4 v1.15.0 release
 NAN3 = (math.nan, math.nan, math.nan)
-GLOBAL_FRAMES_AMSL = (0, 5)  # MAV_FRAME_GLOBAL(_INT)
-GLOBAL_FRAMES_REL = (3, 6, 10, 11)  # relative-altitude and terrain frames (terrain taken as home altitude)
+GLOBAL_INT_FRAMES = (5, 6, 11)  # MAV_FRAME_GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT
 
 
 def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
@@ -88,20 +87,6 @@ def _set_actuator_control_target(eng: "Engine", m) -> int:
     return _accept(eng, ActuatorTarget((c[0], c[1], c[2], c[3])))
 
 
-def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
-    """SET_POSITION_TARGET_GLOBAL_INT (converted to local NED by the caller)."""
-    mask = m.type_mask
-    if not frame_ok:
-        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, f"Offboard: frame {m.coordinate_frame} unsupported"))
-        return 0
-    if mask & mavlink2.POSITION_TARGET_TYPEMASK_FORCE_SET:
-        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, "Offboard: force set-points not supported"))
-        return 0
-    target = local_ned_target(MAV_FRAME_LOCAL_NED, mask, p, (m.vx, m.vy, m.vz), (m.afx, m.afy, m.afz), m.yaw,
-                              m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
-    return _accept(eng, target) if isinstance(target, PositionTarget) else 0
-
-
 def _set_position_target_local_ned(eng: "Engine", m) -> int:
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
@@ -114,12 +99,26 @@ def _set_position_target_local_ned(eng: "Engine", m) -> int:
 
 
 def _set_position_target_global_int(eng: "Engine", m) -> int:
+    """As PX4 v1.14: a position (all of x, y, z used) in GLOBAL_INT (AMSL), GLOBAL_RELATIVE_ALT_INT (above home)
+    or GLOBAL_TERRAIN_ALT_INT (above the ground: the home altitude here) becomes local NED; any other frame is
+    refused; with any of x, y, z ignored the whole position is; velocity and acceleration are NED as given."""
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
-    frame = m.coordinate_frame
-    n, e = eng.home.local(m.lat_int, m.lon_int)
-    d = -(m.alt - eng.home.alt_m) if frame in GLOBAL_FRAMES_AMSL else -m.alt
-    return _position_target(eng, m, (n, e, d), frame in GLOBAL_FRAMES_AMSL + GLOBAL_FRAMES_REL)
+    frame, mask, p = m.coordinate_frame, m.type_mask, NAN3
+    if not mask & 7:
+        if frame not in GLOBAL_INT_FRAMES:
+            eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL,
+                                                   f"SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame {frame}"))
+            return 0
+        n, e = eng.home.local(m.lat_int, m.lon_int)
+        p = (n, e, eng.home.alt_m - m.alt if frame == mavlink2.MAV_FRAME_GLOBAL_INT else -m.alt)
+    target = local_ned_target(MAV_FRAME_LOCAL_NED, mask | 7 if p is NAN3 else mask, p, (m.vx, m.vy, m.vz),
+                              (m.afx, m.afy, m.afz), m.yaw, m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
+    if isinstance(target, str):
+        if "force" in target:  # PX4 prints the LOCAL_NED text here too; an empty global set-point is silent
+            eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, target))
+        return 0
+    return _accept(eng, target)
 
 
 # --- parameters, time, ping, signing ------------------------------------------------------------

@@ -108,3 +108,25 @@ def test_a_yaw_rate_with_yaw_ignored_turns_at_that_rate(hovering):
     y1 = _yaw_deg(e)
     _fly(peer, 2.0, lambda: _target(peer, 1, VEL_YAWRATE))  # rate 0, yaw ignored: holds where it is now
     assert _yaw_deg(e) == pytest.approx(y1, abs=5.0)
+
+
+def _global(peer: Peer, frame: int, mask: int, alt: float):
+    lat, lon = 473977420 + 90, 85455940 + 133  # about 1 m north, 1 m east of home
+    peer.send(peer.mav.set_position_target_global_int_encode(0, 1, 1, frame, mask, lat, lon, alt, 0, 0, 0, 0, 0, 0,
+                                                             0.0, 0.0))
+
+
+def test_global_int_takes_px4s_int_frames_only_and_a_partial_position_is_no_position():
+    e = Engine()
+    peer = Peer(e)
+    for frame in (0, 3, 10):  # GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT: the non-INT frames are refused
+        _global(peer, frame, POS_ONLY, 2.0)
+    assert _texts(peer.out()) == [f"SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame {f}" for f in (0, 3, 10)]
+    assert e.stats.setpoints == 0
+    _global(peer, 6, POS_ONLY, 2.0)  # relative to home
+    _global(peer, 5, POS_ONLY, 490.0)  # AMSL: home 488 m
+    _global(peer, 11, POS_ONLY, 2.0)  # above terrain (flat: the home altitude)
+    _global(peer, 6, POS_ONLY | 4, 2.0)  # z ignored: PX4 drops the whole position, nothing is left
+    assert e.stats.setpoints == 3 and not of(peer.out(), "STATUSTEXT")
+    tp = e.autopilot._latest.p_ned_m
+    assert tp == pytest.approx((1.0, 1.0, -2.0), abs=0.02)
