@@ -11,16 +11,16 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_stub import quat
+from sitl_stub import ftp
+from sitl_stub.commands import command
 from sitl_stub.autopilot import StatusText
-from sitl_stub.modes import ACCEPTED, DENIED, FAILED, SEVERITY_CRITICAL, UNSUPPORTED, Mode
-from sitl_stub.setpoints import ActuatorTarget, AttitudeTarget, PositionTarget
+from sitl_stub.modes import DENIED, SEVERITY_CRITICAL, Mode
+from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, PositionTarget, local_ned_target
 from sitl_stub.px4params import decode_wire_value
 
 if TYPE_CHECKING:
     from sitl_stub.engine import Engine
 
-FORCE_MAGIC = 21196
 CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -28,12 +28,7 @@ CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCO
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reported as PX4 v1.15.0 release
 NAN3 = (math.nan, math.nan, math.nan)
-GLOBAL_FRAMES_AMSL = (0, 5)  # MAV_FRAME_GLOBAL(_INT)
-GLOBAL_FRAMES_REL = (3, 6, 10, 11)  # relative-altitude and terrain frames (terrain taken as home altitude)
-
-
-def _round(v: float) -> int | None:
-    return int(round(v)) if math.isfinite(v) else None
+GLOBAL_INT_FRAMES = (5, 6, 11)  # MAV_FRAME_GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT
 
 
 def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
@@ -41,73 +36,6 @@ def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
 
 
 # --- commands ---------------------------------------------------------------------------------
-def _arm(eng: "Engine", p: tuple) -> tuple[int, list]:
-    arm, force = _round(p[0]), _round(p[1]) == FORCE_MAGIC
-    if arm == 1:
-        return eng.autopilot.arm(eng.t_s, force), []
-    if arm == 0:
-        return eng.autopilot.disarm(eng.t_s, force), []
-    return DENIED, []
-
-
-def _do_set_mode(eng: "Engine", p: tuple) -> tuple[int, list]:
-    base = _round(p[0])
-    if base is None or not base & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-        return DENIED, []  # legacy base-mode-only requests are not mapped
-    return eng.autopilot.set_mode(Mode.from_px4(_round(p[1]) or 0, _round(p[2]) or 0), eng.t_s), []
-
-
-def _request(eng: "Engine", msg_id: int | None) -> tuple[int, list]:
-    msg = eng.build(msg_id) if msg_id is not None else None
-    return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
-
-
-def _set_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
-    msg_id = _round(p[0])
-    ok = msg_id is not None and eng.set_interval(msg_id, p[1])
-    return (ACCEPTED if ok else FAILED), []
-
-
-def _get_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
-    msg_id = _round(p[0])
-    st = eng.streams.get(msg_id) if msg_id is not None else None
-    if st is None:
-        return (ACCEPTED, [eng.mav.message_interval_encode(msg_id or 0, 0)])
-    interval = -1 if st.interval_s is None else int(round(st.interval_s * 1e6))
-    return ACCEPTED, [eng.mav.message_interval_encode(msg_id, interval)]
-
-
-COMMANDS: dict[int, Callable[["Engine", tuple], tuple[int, list]]] = {
-    mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
-    mavlink2.MAV_CMD_DO_SET_MODE: _do_set_mode,
-    mavlink2.MAV_CMD_NAV_TAKEOFF: lambda e, p: (e.autopilot.takeoff(p[6], e.home.alt_m, e.t_s), []),
-    mavlink2.MAV_CMD_NAV_LAND: lambda e, p: (e.autopilot.set_mode(Mode.LAND, e.t_s), []),
-    mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda e, p: (e.autopilot.set_mode(Mode.RTL, e.t_s), []),
-    mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL: _set_interval,
-    mavlink2.MAV_CMD_GET_MESSAGE_INTERVAL: _get_interval,
-    mavlink2.MAV_CMD_REQUEST_MESSAGE: lambda e, p: _request(e, _round(p[0])),
-    mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
-    mavlink2.MAV_CMD_GET_HOME_POSITION: lambda e, p: _request(e, mavlink2.MAVLINK_MSG_ID_HOME_POSITION),
-    mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda e, p: (DENIED, []),  # PROTOCOL_VERSION not in the dialect
-}
-ANY_TARGET = (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION)
-
-
-def command(eng: "Engine", msg, cmd: int, params: tuple, ts: int, tc: int) -> None:
-    """Run a COMMAND_LONG/INT addressed to us and ACK it to the sender (UNSUPPORTED if unknown)."""
-    if cmd in ANY_TARGET:
-        if ts not in (0, eng.sysid):
-            return
-    elif ts != eng.sysid or tc not in (0, eng.compid):
-        return  # PX4 ignores commands for others (and target_system 0)
-    fn = COMMANDS.get(cmd)
-    result, followups = fn(eng, params) if fn else (UNSUPPORTED, [])
-    eng.stats.commands[cmd] = eng.stats.commands.get(cmd, 0) + 1
-    eng.send(eng.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-    for m in followups:
-        eng.send(m)
-
-
 def _command_long(eng: "Engine", m) -> int:
     p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
     command(eng, m, m.command, p, m.target_system, m.target_component)
@@ -115,7 +43,7 @@ def _command_long(eng: "Engine", m) -> int:
 
 
 def _command_int(eng: "Engine", m) -> int:
-    p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
+    p = (m.param1, m.param2, m.param3, m.param4, m.x * 1e-7, m.y * 1e-7, m.z)  # degE7 -> deg, as PX4
     command(eng, m, m.command, p, m.target_system, m.target_component)
     return 0
 
@@ -159,51 +87,38 @@ def _set_actuator_control_target(eng: "Engine", m) -> int:
     return _accept(eng, ActuatorTarget((c[0], c[1], c[2], c[3])))
 
 
-def _masked(values: tuple, mask: int, first_bit: int) -> tuple:
-    return tuple(math.nan if mask & (1 << (first_bit + k)) else float(v) for k, v in enumerate(values))
-
-
-def _yawed(v: tuple, psi: float) -> tuple:
-    """A body-frame (yaw only) vector in NED."""
-    c, s = math.cos(psi), math.sin(psi)
-    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
-
-
-def _position_target(eng: "Engine", m, p: tuple, frame_ok: bool) -> int:
-    mask = m.type_mask
-    if not frame_ok:
-        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, f"Offboard: frame {m.coordinate_frame} unsupported"))
-        return 0
-    if mask & mavlink2.POSITION_TARGET_TYPEMASK_FORCE_SET:
-        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, "Offboard: force set-points not supported"))
-        return 0
-    pos, vel, acc = _masked(p, mask, 0), _masked((m.vx, m.vy, m.vz), mask, 3), _masked((m.afx, m.afy, m.afz), mask, 6)
-    if all(not math.isfinite(v) for v in (*pos, *vel, *acc)):
-        return 0
-    yaw = math.nan if mask & 1024 else float(m.yaw)
-    yaw_rate = math.nan if mask & 2048 else float(m.yaw_rate)
-    if m.coordinate_frame == mavlink2.MAV_FRAME_BODY_NED:
-        x = eng.plant.x
-        psi = quat.yaw_of(x[6:10])  # type: ignore[arg-type]
-        pos = tuple(a + b for a, b in zip(x[0:3], _yawed(pos, psi)))
-        vel, acc = _yawed(vel, psi), _yawed(acc, psi)
-    return _accept(eng, PositionTarget(pos, vel, acc, yaw, yaw_rate))  # type: ignore[arg-type]
-
-
 def _set_position_target_local_ned(eng: "Engine", m) -> int:
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
-    ok = m.coordinate_frame in (mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_NED)
-    return _position_target(eng, m, (m.x, m.y, m.z), ok)
+    target = local_ned_target(m.coordinate_frame, m.type_mask, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
+                              (m.afx, m.afy, m.afz), m.yaw, m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
+    if isinstance(target, str):
+        eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, target))
+        return 0
+    return _accept(eng, target)
 
 
 def _set_position_target_global_int(eng: "Engine", m) -> int:
+    """As PX4 v1.14: a position (all of x, y, z used) in GLOBAL_INT (AMSL), GLOBAL_RELATIVE_ALT_INT (above home)
+    or GLOBAL_TERRAIN_ALT_INT (above the ground: the home altitude here) becomes local NED; any other frame is
+    refused; with any of x, y, z ignored the whole position is; velocity and acceleration are NED as given."""
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
-    frame = m.coordinate_frame
-    n, e = eng.home.local(m.lat_int, m.lon_int)
-    d = -(m.alt - eng.home.alt_m) if frame in GLOBAL_FRAMES_AMSL else -m.alt
-    return _position_target(eng, m, (n, e, d), frame in GLOBAL_FRAMES_AMSL + GLOBAL_FRAMES_REL)
+    frame, mask, p = m.coordinate_frame, m.type_mask, NAN3
+    if not mask & 7:
+        if frame not in GLOBAL_INT_FRAMES:
+            eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL,
+                                                   f"SET_POSITION_TARGET_GLOBAL_INT invalid coordinate frame {frame}"))
+            return 0
+        n, e = eng.home.local(m.lat_int, m.lon_int)
+        p = (n, e, eng.home.alt_m - m.alt if frame == mavlink2.MAV_FRAME_GLOBAL_INT else -m.alt)
+    target = local_ned_target(MAV_FRAME_LOCAL_NED, mask | 7 if p is NAN3 else mask, p, (m.vx, m.vy, m.vz),
+                              (m.afx, m.afy, m.afz), m.yaw, m.yaw_rate, eng.plant.x[6:10])  # type: ignore[arg-type]
+    if isinstance(target, str):
+        if "force" in target:  # PX4 prints the LOCAL_NED text here too; an empty global set-point is silent
+            eng.autopilot.events.append(StatusText(SEVERITY_CRITICAL, target))
+        return 0
+    return _accept(eng, target)
 
 
 # --- parameters, time, ping, signing ------------------------------------------------------------
@@ -254,6 +169,15 @@ def _ping(eng: "Engine", m) -> int:
     return 0
 
 
+def _file_transfer(eng: "Engine", m) -> int:
+    """MAVLink FTP: answered at once as PX4 does for a vehicle without files (see ``ftp``)."""
+    if m.target_network == 0 and _for_us(eng, m.target_system, m.target_component):
+        out = ftp.reply(bytes(m.payload))
+        if out is not None:
+            eng.send(eng.mav.file_transfer_protocol_encode(0, m.get_srcSystem(), m.get_srcComponent(), list(out)))
+    return 0
+
+
 def _setup_signing(eng: "Engine", m) -> int:
     """Key change: only while signing is on (so the frame was verified), the target is us, and disarmed."""
     if eng.codec.signing and m.target_system == eng.sysid and not eng.autopilot.armed:
@@ -279,6 +203,7 @@ HANDLERS: dict[int, Callable[["Engine", object], int]] = {
     mavlink2.MAVLINK_MSG_ID_TIMESYNC: _timesync,
     mavlink2.MAVLINK_MSG_ID_PING: _ping,
     mavlink2.MAVLINK_MSG_ID_SETUP_SIGNING: _setup_signing,
+    mavlink2.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _file_transfer,
 }
 
 
