@@ -1,3 +1,5 @@
+import pytest
+
 from ddpi_mav.link.seqstats import SequenceTracker
 
 
@@ -44,3 +46,44 @@ def test_senders_are_independent():
         tr.update(2, 1, 2 * i)
     assert tr.senders[(1, 1)].lost == 0 and tr.senders[(2, 1)].lost == 9
     assert tr.totals().received == 20
+
+
+def _stream(seqs, dt=0.004, sender=(1, 1), t0=0.0, gap_at=None, gap_s=0.0, tracker=None):
+    """Feed (seq, distinct content) pairs with arrival times; a silent gap of ``gap_s`` before index ``gap_at``."""
+    tr = tracker or SequenceTracker()
+    kept, t = [], t0
+    for i, s in enumerate(seqs):
+        if i == gap_at:
+            t += gap_s
+        t += dt
+        if tr.update(*sender, s, t_s=t, key=(s, i)):
+            kept.append(i)
+    return tr, kept
+
+
+@pytest.mark.parametrize("burst", [127, 160, 200, 254])
+def test_outage_of_127_to_254_frames_drops_no_genuine_frame_and_counts_the_loss(burst):
+    n_before, n_after = 300, 300
+    frames = list(range(n_before)) + list(range(n_before + burst, n_before + burst + n_after))
+    seqs = [f % 256 for f in frames]
+    tr, kept = _stream(seqs, gap_at=n_before, gap_s=burst * 0.004)
+    st = tr.senders[(1, 1)]
+    assert len(kept) == len(frames)                    # a genuine frame is never dropped
+    assert st.duplicates == 0 and st.lost == burst
+    assert st.received == len(frames)
+
+
+def test_outage_longer_than_a_sequence_cycle_counts_the_wraps_from_arrival_time():
+    frames = list(range(200)) + list(range(200 + 600, 200 + 600 + 200))   # 600 frames lost: 2 wraps + 88
+    tr, kept = _stream([f % 256 for f in frames], gap_at=200, gap_s=600 * 0.004)
+    st = tr.senders[(1, 1)]
+    assert len(kept) == 400 and st.lost == 600
+
+
+def test_exact_resend_is_a_duplicate_even_after_a_gap():
+    tr = SequenceTracker()
+    assert tr.update(1, 1, 10, t_s=0.0, key=b"a")
+    assert not tr.update(1, 1, 10, t_s=0.001, key=b"a")      # the same bytes again
+    assert tr.update(1, 1, 10, t_s=0.002, key=b"b")          # same number, other content: a genuine frame
+    st = tr.senders[(1, 1)]
+    assert st.duplicates == 1 and st.received == 2
