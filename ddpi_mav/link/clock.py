@@ -164,3 +164,35 @@ class VehicleClock:
         rate = float((x * y).sum()) / denom if denom > 0 else 1.0
         if 0.0 < rate < 1e4:
             self._rate = rate
+
+
+class CompanionClock:
+    """The companion's clock as TIMESYNC answers give it (ns): the vehicle time it stamps with.
+
+    The companion paces and stamps its set-points on its estimate of the vehicle clock, so that
+    estimate is its clock; answering TIMESYNC with it (``tc1``) makes the offset PX4 measures ~0
+    and steady even when PX4's lockstep clock runs slower than the host or stalls (host time
+    answers drift 1-3 % and jump with every stall: PX4 then resets its filter, "Time jump
+    detected"). The clock is monotonic and never re-based: a small step back of the estimate
+    is held, and after a vehicle reboot it continues from where it was.
+    """
+
+    def __init__(self, reboot_jump_s: float = 1.0) -> None:
+        self.reboot_jump_ns = int(reboot_jump_s * 1e9)
+        self._offset_ns = 0
+        self._last_ns = 0
+        self._last_host_ns: int | None = None
+
+    def now_ns(self, vehicle_time_s: float, host_ns: int) -> int:
+        """The clock at host time ``host_ns`` given the vehicle-time estimate then (NaN: none yet)."""
+        if vehicle_time_s != vehicle_time_s:  # NaN: free-run on the host clock
+            step = 0 if self._last_host_ns is None else max(0, host_ns - self._last_host_ns)
+            candidate = self._last_ns + step
+        else:
+            candidate = int(vehicle_time_s * 1e9) + self._offset_ns
+            if candidate < self._last_ns - self.reboot_jump_ns:  # the vehicle rebooted: continue
+                self._offset_ns += self._last_ns - candidate
+                candidate = self._last_ns
+        self._last_host_ns = host_ns
+        self._last_ns = max(candidate, self._last_ns + 1, 1)
+        return self._last_ns

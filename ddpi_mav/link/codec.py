@@ -1,9 +1,17 @@
 """Sans-I/O MAVLink codec: bytes in, pymavlink message objects out; messages in, bytes out.
 
-The only module of ``ddpi_mav`` that imports pymavlink (its generated v2 ``common`` dialect,
-never ``mavutil``). Parsing is robust: bad CRCs, bad prefixes, truncated frames and bad
-signatures are counted in :attr:`MavlinkCodec.bad_frames` and dropped, never raised.
-MAVLink 1 and 2 frames are both accepted; output is MAVLink 2 (signed when a key is set).
+The only module of ``ddpi_mav`` that imports pymavlink (its generated v2 ``development``
+dialect: ``common`` plus the messages still in development that PX4 sends; never ``mavutil``).
+Parsing is robust: bad CRCs, bad prefixes, truncated frames and bad signatures are counted in
+:attr:`MavlinkCodec.bad_frames` and dropped, never raised. The parse work per datagram is bounded:
+after :data:`MAX_FALSE_STARTS` bad frames the rest of the datagram is dropped (one 65,000-byte
+random datagram used to cost ~425 false frame starts). MAVLink 1 and 2 frames are both accepted;
+output is MAVLink 2 (signed when a key is set).
+
+Signing (a key set): a signed frame is accepted only if its signature verifies (a wrong key or a
+replay is rejected, HEARTBEAT included); an unsigned frame only if its id is in the unsigned
+whitelist, and it comes back marked ``signed=False`` so that the caller can keep it from changing
+any state (see docs/link.md).
 """
 
 from __future__ import annotations
@@ -13,9 +21,9 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
-from pymavlink.dialects.v20 import common as dialect
+from pymavlink.dialects.v20 import development as dialect
 
 from ddpi_mav.errors import ConfigError
 
@@ -25,10 +33,25 @@ _UNKNOWN = dialect.MAVLink_unknown
 _V1, _V2 = dialect.PROTOCOL_MARKER_V1, dialect.PROTOCOL_MARKER_V2
 _FRAME_V1, _FRAME_V2 = dialect.HEADER_LEN_V1 + 2, dialect.HEADER_LEN_V2 + 2  # header + CRC, without payload
 _SIG_LEN, _SIGNED = dialect.MAVLINK_SIGNATURE_BLOCK_LEN, dialect.MAVLINK_IFLAG_SIGNED
+MAX_FALSE_STARTS = 16  #: bad frames after which the rest of a datagram is not parsed
 _SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z, MAVLink 2 signing epoch
 #: PX4's unsigned whitelist (newest PX4 also lets HEARTBEAT through unsigned; PX4_CONTRACT §7)
 PX4_UNSIGNED_WHITELIST = frozenset({dialect.MAVLINK_MSG_ID_HEARTBEAT, dialect.MAVLINK_MSG_ID_RADIO_STATUS,
                                     dialect.MAVLINK_MSG_ID_ADSB_VEHICLE, dialect.MAVLINK_MSG_ID_COLLISION})
+
+
+class Frame(NamedTuple):
+    """One well-framed frame of a datagram: the decoded message (None for an id the dialect does not
+    know, whose CRC cannot be checked), its header, its raw bytes (``key``: identity for duplicate
+    detection) and whether its signature verified."""
+
+    msg: Any
+    sysid: int
+    compid: int
+    seq: int
+    msgid: int
+    key: bytes
+    signed: bool
 
 
 @dataclass(frozen=True)
@@ -72,14 +95,12 @@ class MavlinkCodec:
     def feed(self, data: bytes, datagram: bool = False) -> list[Any]:
         """Parse ``data``; return the good messages (bad and unknown frames only counted).
 
-        With ``datagram=True`` ``data`` is one UDP datagram: frames never span datagrams, so
-        each is cut out by its header and decoded directly (faster than pymavlink's byte
-        stream parser), and a frame left incomplete at the end is dropped and counted instead
-        of being spliced with the next datagram (which would cost the next good frame too).
+        With ``datagram=True`` ``data`` is one UDP datagram (see :meth:`feed_frames`); otherwise a
+        byte stream for pymavlink's parser.
         """
-        self.bytes_received += len(data)
         if datagram:
-            return self._feed_datagram(data)
+            return [f.msg for f in self.feed_frames(data) if f.msg is not None]
+        self.bytes_received += len(data)
         parsed = self.mav.parse_buffer(data)
         if not parsed:
             return []
@@ -89,50 +110,71 @@ class MavlinkCodec:
                 self._bad(msg.reason)
             elif isinstance(msg, _UNKNOWN):
                 self.unknown_frames += 1
+            elif self._signature_failed(msg):
+                self._bad("bad signature")
             else:
                 good.append(msg)
         self.frames_received += len(good)
         return good
 
-    def _feed_datagram(self, data: bytes) -> list[Any]:
-        good = []
-        n, pos = len(data), 0
-        decode = self.mav.decode
+    def feed_frames(self, data: bytes) -> list[Frame]:
+        """The well-framed frames of one UDP datagram: decoded ones and, with ``msg=None``, those of ids
+        the dialect does not know (so their sequence numbers still count).
+
+        Frames never span datagrams, so each is cut out by its header and decoded directly; a frame
+        left incomplete at the end is dropped and counted instead of being spliced with the next
+        datagram. An unknown-id frame counts as well-framed only if it ends the datagram or another
+        frame start follows it. After MAX_FALSE_STARTS bad frames the rest is dropped.
+        """
+        self.bytes_received += len(data)
+        frames: list[Frame] = []
+        n, pos, bad0 = len(data), 0, self.bad_frames
         while pos < n:
-            magic = data[pos]
-            if magic == _V2 and pos + 3 <= n:
-                flags = data[pos + 2]
-                end = pos + _FRAME_V2 + data[pos + 1] + (_SIG_LEN if flags & _SIGNED else 0)
-            elif magic == _V1 and pos + 2 <= n:
-                flags, end = 0, pos + _FRAME_V1 + data[pos + 1]
-            elif magic in (_V1, _V2):
-                self._bad("truncated frame at end of datagram")
+            if self.bad_frames - bad0 >= MAX_FALSE_STARTS:
+                self._bad(f"datagram abandoned after {MAX_FALSE_STARTS} bad frames ({n - pos} bytes left)")
                 break
-            else:
-                start = pos  # skip to the next possible frame start, as pymavlink's robust parser
-                while pos < n and data[pos] != _V2 and data[pos] != _V1:
-                    pos += 1
-                self._bad(f"bad prefix ({pos - start} bytes)")
+            end, flags = _frame_end(data, pos, n)
+            if end < 0:
+                skip = _next_start(data, pos + 1, n) if end == -1 else n
+                self._bad("bad prefix" if end == -1 else "truncated frame at end of datagram")
+                pos = skip
                 continue
-            if end > n:
-                self._bad("truncated frame at end of datagram")
-                break
-            frame = bytearray(data[pos:end])
+            frame = self._frame(data, pos, end, flags)
             pos = end
-            if flags & ~_SIGNED:
-                self._bad(f"invalid incompat_flags 0x{flags:x}")
-                continue
-            try:
-                msg = decode(frame)
-            except dialect.MAVError as error:
-                self._bad(error.message)
-                continue
-            if isinstance(msg, _UNKNOWN):
-                self.unknown_frames += 1
-            else:
-                good.append(msg)
-        self.frames_received += len(good)
-        return good
+            if frame is not None:
+                frames.append(frame)
+        self.frames_received += sum(1 for f in frames if f.msg is not None)
+        return frames
+
+    def _frame(self, data: bytes, pos: int, end: int, flags: int) -> Frame | None:
+        raw = bytes(data[pos:end])
+        if flags & ~_SIGNED:
+            self._bad(f"invalid incompat_flags 0x{flags:x}")
+            return None
+        try:
+            msg = self.mav.decode(bytearray(raw))
+        except dialect.MAVError as error:
+            self._bad(error.message)
+            return None
+        if raw[0] == _V2:
+            seq, sysid, compid, msgid = raw[4], raw[5], raw[6], raw[7] | raw[8] << 8 | raw[9] << 16
+        else:
+            seq, sysid, compid, msgid = raw[2], raw[3], raw[4], raw[5]
+        if isinstance(msg, _UNKNOWN):
+            if end < len(data) and data[end] not in (_V1, _V2):
+                self._bad(f"unknown message id {msgid} not followed by a frame")
+                return None
+            self.unknown_frames += 1
+            return Frame(None, sysid, compid, seq, msgid, raw, False)
+        if self._signature_failed(msg):
+            self._bad("bad signature")
+            return None
+        return Frame(msg, sysid, compid, seq, msgid, raw, bool(getattr(msg, "_signed", False)))
+
+    def _signature_failed(self, msg: Any) -> bool:
+        """True for a frame that carries a signature which did not verify (wrong key, replay)."""
+        return (self.mav.signing.secret_key is not None and bool(msg._header.incompat_flags & _SIGNED)
+                and not getattr(msg, "_signed", False))
 
     def _bad(self, reason: str) -> None:
         self.bad_frames += 1
@@ -165,6 +207,30 @@ class MavlinkCodec:
         s = self.mav.signing
         return {"signed": s.sig_count, "good": s.goodsig_count, "bad": s.badsig_count,
                 "unsigned_accepted": s.unsigned_count, "rejected": s.reject_count}
+
+
+def _frame_end(data: bytes, pos: int, n: int) -> tuple[int, int]:
+    """(end, incompat_flags) of the frame starting at ``pos``; end -1 = no frame start, -2 = truncated."""
+    magic = data[pos]
+    if magic == _V2:
+        if pos + 3 > n:
+            return -2, 0
+        flags = data[pos + 2]
+        end = pos + _FRAME_V2 + data[pos + 1] + (_SIG_LEN if flags & _SIGNED else 0)
+    elif magic == _V1:
+        if pos + 2 > n:
+            return -2, 0
+        flags, end = 0, pos + _FRAME_V1 + data[pos + 1]
+    else:
+        return -1, 0
+    return (end, flags) if end <= n else (-2, 0)
+
+
+def _next_start(data: bytes, pos: int, n: int) -> int:
+    """Index of the next possible frame start at or after ``pos`` (``n`` if none)."""
+    v2, v1 = data.find(bytes([_V2]), pos), data.find(bytes([_V1]), pos)
+    starts = [i for i in (v1, v2) if i >= 0]
+    return min(starts) if starts else n
 
 
 def _allow_ids(allowed: frozenset[int]) -> Callable[[Any, int], bool]:

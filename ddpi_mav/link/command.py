@@ -53,6 +53,10 @@ class CommandSender:
         self.sent = 0
         self.acks = 0
 
+    def set_own_ids(self, own_ids: tuple[int, int]) -> None:
+        """Our (sysid, compid) as ACKs address them (an onboard controller takes the vehicle's sysid)."""
+        self._own = own_ids
+
     def on_ack(self, msg: Any, src: tuple[int, int]) -> None:
         """Feed a COMMAND_ACK received from ``src`` (sysid, compid)."""
         self.acks += 1

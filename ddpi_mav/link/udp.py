@@ -1,8 +1,16 @@
 """asyncio UDP transport for MAVLink: datagrams in (host-stamped), datagrams out.
 
-``udpin`` binds the endpoint and replies to whoever sent the last datagram (like pymavlink's
-``udpin:`` and MAVSDK's ``udpin://``); ``udpout`` binds an ephemeral port and sends to the
-endpoint. Every received datagram is stamped with ``time.time_ns()`` on arrival.
+``udpin`` binds the endpoint and sends only to the address its owner *pins* (:meth:`UdpLink.pin_remote`:
+the vehicle pins the address its valid frames come from); until then nothing is sent. A datagram
+from anywhere else never moves the reply address (unlike pymavlink's ``udpin:``, which follows any
+sender). ``udpout`` binds an ephemeral port and sends to the endpoint. Every received datagram is
+stamped with ``time.time_ns()`` on arrival.
+
+A datagram longer than :data:`MAX_DATAGRAM_BYTES` is dropped unread (counted in ``oversized``):
+PX4 packs frames into a transmit buffer of ``MAVLINK_MAX_PACKET_LEN`` = 280 bytes per datagram
+(``mavlink_main.h`` ``_buf``) and reads into 1,600 bytes, so 2,048 leaves room for routers that
+pack an Ethernet MTU. On Linux the kernel's receive-queue drops are read from ``SO_RXQ_OVFL``
+ancillary data (``os_dropped``; None where the OS does not report them).
 
 The socket is registered with the event loop's reader callback and drained (up to
 ``RECV_BATCH`` datagrams) on each wake-up, instead of asyncio's one-datagram-per-wake-up
@@ -13,6 +21,8 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import struct
+import sys
 import time
 from collections.abc import Callable
 
@@ -22,7 +32,9 @@ from ddpi_mav.link.url import Endpoint
 DatagramHandler = Callable[[bytes, tuple, int], None]
 RECV_BUFFER_BYTES = 4 * 1024 * 1024
 RECV_BATCH = 256
-MAX_DATAGRAM = 65535
+MAX_DATAGRAM_BYTES = 2048  #: longer datagrams cannot be MAVLink traffic from PX4: dropped unread
+_SO_RXQ_OVFL = getattr(socket, "SO_RXQ_OVFL", 40 if sys.platform.startswith("linux") else None)
+_CMSG_SPACE = socket.CMSG_SPACE(4)
 
 
 class UdpLink:
@@ -39,7 +51,13 @@ class UdpLink:
         self.datagrams_received = 0
         self.datagrams_sent = 0
         self.send_errors = 0
-        self.unsent = 0   # datagrams dropped because no peer is known yet (udpin before any packet)
+        self.unsent = 0   # datagrams not sent because no peer is known yet (udpin before the vehicle is pinned)
+        self.oversized = 0     # datagrams longer than MAX_DATAGRAM_BYTES, dropped unread
+        self.from_others = 0   # datagrams from an address other than the pinned remote
+        self.remote_changes = 0
+        self._ovfl = _enable_rxq_ovfl(sock)
+        #: kernel receive-queue drops (SO_RXQ_OVFL, cumulative; reported only once non-zero); None if unknown
+        self.os_dropped: int | None = 0 if self._ovfl else None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._closed = False
 
@@ -63,20 +81,44 @@ class UdpLink:
         """True once :meth:`close` ran."""
         return self._closed
 
+    def pin_remote(self, addr: tuple) -> None:
+        """Send to ``addr`` from now on (``udpin``; the owner calls it for the vehicle's address)."""
+        if self.endpoint.direction == "in" and addr != self.remote:
+            if self.remote is not None:
+                self.remote_changes += 1
+            self.remote = addr
+
+    def stats(self) -> dict[str, int | None]:
+        """Datagram counters of the socket."""
+        return {"datagrams": self.datagrams_received, "sent": self.datagrams_sent, "unsent": self.unsent,
+                "send_errors": self.send_errors, "oversized": self.oversized, "os_dropped": self.os_dropped,
+                "from_others": self.from_others, "remote_changes": self.remote_changes}
+
     def _drain(self) -> None:
-        recv, handle, incoming = self.sock.recvfrom, self.on_datagram, self.endpoint.direction == "in"
+        recv, handle, ovfl = self.sock.recvmsg, self.on_datagram, self._ovfl
+        anc = _CMSG_SPACE if ovfl else 0
         for _ in range(RECV_BATCH):
             try:
-                data, addr = recv(MAX_DATAGRAM)
+                data, ancdata, flags, addr = recv(MAX_DATAGRAM_BYTES + 1, anc)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # e.g. ICMP port unreachable reported on a later recv
                 self.send_errors += 1
                 return
             self.datagrams_received += 1
-            if incoming:
-                self.remote = addr
+            if ancdata:
+                self._read_drops(ancdata)
+            if self.remote is not None and addr != self.remote:
+                self.from_others += 1
+            if len(data) > MAX_DATAGRAM_BYTES or flags & socket.MSG_TRUNC:
+                self.oversized += 1
+                continue
             handle(data, addr, time.time_ns())
+
+    def _read_drops(self, ancdata: list) -> None:
+        for level, kind, value in ancdata:
+            if level == socket.SOL_SOCKET and kind == _SO_RXQ_OVFL and len(value) >= 4:
+                self.os_dropped = struct.unpack("=I", value[:4])[0]
 
     def send(self, data: bytes) -> bool:
         """Send one datagram to the peer; False (and counted) if no peer is known or it failed."""
@@ -101,6 +143,17 @@ class UdpLink:
         if self._loop is not None and not self._loop.is_closed():
             self._loop.remove_reader(self.sock.fileno())
         self.sock.close()
+
+
+def _enable_rxq_ovfl(sock: socket.socket) -> bool:
+    """Ask the kernel for its receive-queue drop counter (Linux); False where unsupported."""
+    if _SO_RXQ_OVFL is None:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_RXQ_OVFL, 1)
+    except OSError:
+        return False
+    return True
 
 
 def _make_socket(endpoint: Endpoint) -> socket.socket:

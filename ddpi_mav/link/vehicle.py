@@ -6,6 +6,8 @@
 It waits for the autopilot heartbeat, tracks arming, PX4 mode and link loss, matches command
 ACKs (0.5 s x 4 sends), requests message rates, estimates the vehicle clock (TIMESYNC plus
 message timestamps; any clock rate), counts loss per sender and optionally signs (MAVLink 2).
+What counts as the vehicle's (system id, reply address, signatures) is decided by
+:class:`~ddpi_mav.link.gate.Gate`; see docs/link.md.
 """
 
 from __future__ import annotations
@@ -20,16 +22,26 @@ from typing import Any
 from ddpi_mav.errors import LinkError, NoHeartbeatError
 from ddpi_mav.link import telemetry as tm
 from ddpi_mav.link.actions import VehicleActions
-from ddpi_mav.link.clock import VehicleClock
+from ddpi_mav.link.clock import CompanionClock, VehicleClock
 from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, dialect, load_signing_key
 from ddpi_mav.link.command import CommandSender
-from ddpi_mav.link.seqstats import SequenceTracker
+from ddpi_mav.link.gate import CANDIDATE, DROP, Gate
 from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
 Listener = Callable[[Any, int], None]
 _TICK_S = 0.05
+#: identity -> (MAV_TYPE of our HEARTBEAT, our component id); an onboard controller takes the vehicle's sysid
+IDENTITIES = {"onboard": (dialect.MAV_TYPE_ONBOARD_CONTROLLER, dialect.MAV_COMP_ID_ONBOARD_COMPUTER),
+              "gcs": (dialect.MAV_TYPE_GCS, 190)}
+GCS_SYSID = 245
+
+
+def _stderr_warning(text: str) -> None:
+    import sys
+
+    print(f"warning: {text}", file=sys.stderr, flush=True)
 
 
 class TelemetryTimeout(LinkError, TimeoutError):
@@ -52,20 +64,41 @@ class Vehicle(VehicleActions):
         link until the vehicle is heard (so that it learns our address).
     signing_key : bytes or path, optional
         MAVLink 2 signing key (32 bytes, or a key file, see ``codec.load_signing_key``).
+    sysid, compid : int, optional
+        The vehicle to talk to (default: the first autopilot heard; ``target_system`` is an alias).
+    identity : ``"onboard"`` or ``"gcs"``
+        What our HEARTBEAT says: an onboard controller (MAV_TYPE_ONBOARD_CONTROLLER, the vehicle's
+        sysid, component 191) or a ground station (MAV_TYPE_GCS, 245/190). ``src_system`` and
+        ``src_component`` override the ids.
+    warn : callable, optional
+        Receives one-line warnings (another autopilot heard...); default: stderr.
     """
 
-    def __init__(self, url: str = DEFAULT_URL, *, link_loss_s: float = 3.0, src_system: int = 245,
-                 src_component: int = 190, passive: bool = False, heartbeat_hz: float = 1.0,
+    def __init__(self, url: str = DEFAULT_URL, *, link_loss_s: float = 3.0, src_system: int | None = None,
+                 src_component: int | None = None, passive: bool = False, heartbeat_hz: float = 1.0,
                  timesync_hz: float = 2.0, target_system: int | None = None,
-                 signing_key: bytes | str | Path | None = None) -> None:
+                 signing_key: bytes | str | Path | None = None, sysid: int | None = None,
+                 compid: int | None = None, identity: str = "onboard",
+                 warn: Callable[[str], None] | None = _stderr_warning) -> None:
         self.endpoint = parse_url(url)
         key = signing_key if isinstance(signing_key, (bytes, type(None))) else load_signing_key(signing_key)
+        if identity not in IDENTITIES:
+            raise LinkError(f"unknown identity {identity!r}; use one of {', '.join(IDENTITIES)}")
+        self.identity = identity
+        wanted = sysid if sysid is not None else target_system
+        self._fixed_src = src_system is not None
+        if src_system is None:
+            src_system = GCS_SYSID if identity == "gcs" else (wanted or 1)
+        src_component = IDENTITIES[identity][1] if src_component is None else src_component
         self.codec = MavlinkCodec(src_system, src_component, signing_key=key)
+        self.gate = Gate(wanted, compid, require_signed=key is not None)
+        self.warn = warn
+        self.companion_clock = CompanionClock()
         self.link_loss_s = float(link_loss_s)
         self.passive = passive
         self.heartbeat_hz = 0.0 if passive else heartbeat_hz
         self.timesync_hz = 0.0 if passive else timesync_hz
-        self.target_system = target_system
+        self.target_system = wanted
         self.clock = VehicleClock()
         self.sysid: int | None = None
         self.compid: int | None = None
@@ -82,11 +115,11 @@ class Vehicle(VehicleActions):
         self._waiters: list[tuple[float, frozenset[str] | None, asyncio.Future]] = []
         self._heard = asyncio.Event()
         self._last_hb_mono: float | None = None
-        self._seq = SequenceTracker()
         self._boot_of: dict[type, Callable[[Any], float | None]] = {}
         self._timesync_out: dict[int, int] = {}
         self._vt_last = -math.inf
         self._tasks: list[asyncio.Task] = []
+        self._autopilots_warned = 0
         self.commands = CommandSender(self.codec.mav, self.send, (src_system, src_component))
         self._handlers = {"HEARTBEAT": self._on_heartbeat, "ATTITUDE": self._on_attitude,
                           "LOCAL_POSITION_NED": self._on_position, "COMMAND_ACK": self._on_ack,
@@ -119,7 +152,16 @@ class Vehicle(VehicleActions):
             link = self._link
             heard = f"{link.datagrams_received} datagrams, {self.codec.bad_frames} bad frames" if link else "nothing"
             raise NoHeartbeatError(f"no autopilot heartbeat on {self.endpoint.url} within {timeout_s:g} s "
-                                   f"(received {heard})") from None
+                                   f"(received {heard}{self._discovery_hint()})") from None
+
+    def _discovery_hint(self) -> str:
+        gate, hint = self.gate, ""
+        if gate.autopilots:
+            hint += "; autopilots heard: " + ", ".join(f"{s}/{c}" for s, c in sorted(gate.autopilots))
+        if gate.unsigned_autopilots:
+            hint += ("; unsigned heartbeats (ignored with a signing key) from "
+                     + ", ".join(f"{s}/{c}" for s, c in sorted(gate.unsigned_autopilots)))
+        return hint
 
     async def close(self) -> None:
         """Stop the background tasks and close the socket (idempotent)."""
@@ -213,7 +255,8 @@ class Vehicle(VehicleActions):
 
     # -- listeners -------------------------------------------------------------------------------
     def add_listener(self, listener: Listener) -> Listener:
-        """Call ``listener(msg, t_recv_ns)`` for every decoded, non-duplicate message (any sender)."""
+        """Call ``listener(msg, t_recv_ns)`` for every decoded, non-duplicate, trusted message of the
+        vehicle's system (before the vehicle is identified: of any system; see :class:`Gate`)."""
         self._listeners.append(listener)
         return listener
 
@@ -229,35 +272,65 @@ class Vehicle(VehicleActions):
             raise LinkError("link not open")
         return self._link.send(self.codec.encode(msg))
 
-    # -- statistics ------------------------------------------------------------------------------
+    # -- statistics ---------------------------------------------------------------------------
     def loss_stats(self) -> dict[str, Any]:
-        """Per-sender received/lost/duplicates/reordered from sequence numbers, plus frame errors."""
-        senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(self._seq.senders.items())}
-        link = self._link
-        return {"senders": senders, "total": self._seq.totals().as_dict(), "bad_frames": self.codec.bad_frames,
-                "unknown_frames": self.codec.unknown_frames,
-                "datagrams": link.datagrams_received if link else 0,
+        """Per-sender received/lost/duplicates/reordered from sequence numbers, frame errors, and
+        separately the vehicle's system (``vehicle``) and everything else (``others``)."""
+        gate, link = self.gate, self._link
+        senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(gate.seq.senders.items())}
+        link_stats = link.stats() if link else {}
+        others = {**gate.other_stats().as_dict(), "frames_foreign": gate.foreign_frames,
+                  "datagrams_other_address": link_stats.get("from_others", 0),
+                  "unsigned_ignored": gate.unsigned_ignored, "untracked_frames": gate.untracked_frames,
+                  "autopilots": [f"{s}/{c}" for s, c in gate.other_autopilots()]}
+        return {"senders": senders, "total": gate.seq.totals().as_dict(), "bad_frames": self.codec.bad_frames,
+                "unknown_frames": self.codec.unknown_frames, "datagrams": link_stats.get("datagrams", 0),
+                "vehicle": gate.vehicle_stats().as_dict(), "others": others, "socket": link_stats,
+                "reply_address": _address_text(gate.address), "reply_address_changes": gate.address_changes,
                 "signing": self.codec.signing_stats() if self.codec.mav.signing.secret_key else None}
 
     # -- receive path ----------------------------------------------------------------------------
-    def _on_datagram(self, data: bytes, _addr: tuple, t_recv_ns: int) -> None:
-        for msg in self.codec.feed(data, datagram=True):
-            header = msg._header
-            src = (header.srcSystem, header.srcComponent)
-            if not self._seq.update(src[0], src[1], header.seq):
-                continue  # duplicate frame
-            name = msg._type
-            handler = self._handlers.get(name)
-            if handler is not None:
-                handler(msg, src, t_recv_ns)
-            if src[0] == self.sysid and src[1] == self.compid:
-                self._on_autopilot(msg, name, t_recv_ns)
+    def _on_datagram(self, data: bytes, addr: tuple, t_recv_ns: int) -> None:
+        gate, t_s = self.gate, time.monotonic()
+        for frame in self.codec.feed_frames(data):
+            verdict = gate.accept(frame, addr, t_s)
+            if verdict == DROP:
+                continue
+            if verdict != CANDIDATE and self.sysid is None:
+                self._identified()
+            msg, src = frame.msg, (frame.sysid, frame.compid)
+            if verdict != CANDIDATE:
+                if gate.address is not None and self._link is not None:
+                    self._link.pin_remote(gate.address)
+                handler = self._handlers.get(msg._type)
+                if handler is not None:
+                    handler(msg, src, t_recv_ns)
+                if src == gate.pinned:
+                    self._on_autopilot(msg, msg._type, t_recv_ns)
             for listener in self._listeners:
                 try:
                     listener(msg, t_recv_ns)
                 except Exception as error:  # noqa: BLE001 - a failing listener must not stop the link
                     self.listener_errors.append(error)
                     self.remove_listener(listener)
+        if self.gate.pinned is not None and len(self.gate.autopilots) != self._autopilots_warned:
+            self._warn_autopilots()
+
+    def _identified(self) -> None:
+        """The gate pinned the vehicle: adopt its ids (an onboard controller takes its sysid)."""
+        self.sysid, self.compid = self.gate.pinned
+        if self.identity == "onboard" and not self._fixed_src:
+            self.codec.mav.srcSystem = self.sysid
+            self.commands.set_own_ids((self.sysid, self.codec.mav.srcComponent))
+        self._heard.set()
+
+    def _warn_autopilots(self) -> None:
+        self._autopilots_warned = len(self.gate.autopilots)
+        others = self.gate.other_autopilots()
+        if others and self.warn is not None and self.gate.sysid is None:
+            self.warn(f"more than one autopilot heard on {self.endpoint.url}: "
+                      + ", ".join(f"{s}/{c}" for s, c in sorted(self.gate.autopilots))
+                      + f"; using {self.sysid}/{self.compid} (the first heard); choose with --sysid")
 
     def _on_autopilot(self, msg: Any, name: str, t_recv_ns: int) -> None:
         self._latest[name] = (msg, t_recv_ns)
@@ -279,11 +352,6 @@ class Vehicle(VehicleActions):
                     fut.set_result(t_boot)
 
     def _on_heartbeat(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
-        if self.sysid is None:
-            if not tm.is_autopilot_heartbeat(msg) or (self.target_system not in (None, src[0])):
-                return
-            self.sysid, self.compid = src
-            self._heard.set()
         if src != (self.sysid, self.compid):
             return
         self.heartbeat = tm.heartbeat_sample(msg, src, t_recv_ns)
@@ -308,10 +376,11 @@ class Vehicle(VehicleActions):
     def _on_timesync(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
         if src != (self.sysid, self.compid):
             return
-        if msg.tc1 == 0:  # the vehicle asks: answer (unless passive); its ts1 is its clock now
+        if msg.tc1 == 0:  # the vehicle asks: answer (unless passive) with our clock; its ts1 is its clock now
             self.clock.add_message(t_recv_ns, msg.ts1 * 1e-9)
             if not self.passive:
-                self.send(self.codec.mav.timesync_encode(time.time_ns(), msg.ts1))
+                tc1 = self.companion_clock.now_ns(self.vehicle_time_s(at_ns=t_recv_ns), t_recv_ns)
+                self.send(self.codec.mav.timesync_encode(tc1, msg.ts1))
             return
         t_send = self._timesync_out.pop(msg.ts1, None)
         if t_send is not None:
@@ -324,7 +393,7 @@ class Vehicle(VehicleActions):
             now = time.monotonic()
             announce = self.endpoint.direction == "out" and self.sysid is None
             if (self.heartbeat_hz > 0 or announce) and now >= next_hb:
-                self.send(self.codec.mav.heartbeat_encode(dialect.MAV_TYPE_GCS, dialect.MAV_AUTOPILOT_INVALID,
+                self.send(self.codec.mav.heartbeat_encode(IDENTITIES[self.identity][0], dialect.MAV_AUTOPILOT_INVALID,
                                                           0, 0, dialect.MAV_STATE_ACTIVE))
                 next_hb = now + 1.0 / (self.heartbeat_hz or 1.0)
             if self.timesync_hz > 0 and self.sysid is not None and now >= next_sync:
@@ -342,3 +411,7 @@ class Vehicle(VehicleActions):
             del self._timesync_out[ts]
         self._timesync_out[t_ns] = t_ns
         self.send(self.codec.mav.timesync_encode(0, t_ns))
+
+
+def _address_text(addr: tuple | None) -> str | None:
+    return None if addr is None else f"{addr[0]}:{addr[1]}"

@@ -151,12 +151,20 @@ def test_signed_link_with_a_key_file(tmp_path):
     run(body, vehicle_kw={"signing_key": tmp_path / "key.hex"}, signing_key=key)
 
 
-def test_unsigned_telemetry_rejected_when_signing():
-    async def body(v, peer):
-        await asyncio.sleep(0.5)
-        assert v.heartbeat is not None and v.attitude is None  # only the whitelisted heartbeat passes
-        assert v.codec.bad_frames > 10
-    run(body, vehicle_kw={"signing_key": bytes(32)})
+def test_unsigned_vehicle_is_not_identified_when_signing_and_the_error_says_why():
+    """With a key, unsigned frames change nothing: not even the whitelisted HEARTBEAT identifies the vehicle."""
+    async def main():
+        vehicle = Vehicle("udpin://127.0.0.1:0", signing_key=bytes(32), passive=True)
+        await vehicle.open()
+        peer = FakeAutopilot(PeerConfig(gcs=vehicle.local_address)).start()
+        try:
+            with pytest.raises(NoHeartbeatError, match=r"unsigned heartbeats .* from 1/1"):
+                await vehicle.wait_heartbeat(1.2)
+            assert vehicle.heartbeat is None and vehicle.attitude is None and vehicle.codec.bad_frames > 10
+        finally:
+            peer.stop()
+            await vehicle.close()
+    asyncio.run(main())
 
 
 def test_udpout_announces_itself():

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.flightlog.schema import vehicle_topic
+from tools.bench_hostile import free_port, wait_bound
 
 pytestmark = pytest.mark.timeout(90)
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,33 +74,15 @@ class CountingRelay:
         self.sock.close()
 
 
-def _free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_bound(port, proc, timeout_s=15):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and proc.poll() is None:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                return
-        time.sleep(0.02)
-    raise AssertionError("recorder did not bind its port")
-
-
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
     out = tmp_path_factory.mktemp("stub") / "stub.mcap"
-    port = _free_port()
+    port = free_port()
     recorder = subprocess.Popen(
         [sys.executable, "-m", "ddpi_mav.cli", "record", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
          "--rate-hz", "ATTITUDE=200"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_bound(port, recorder)
+        wait_bound(port, recorder)
         with CountingRelay(port) as relay:
             stub = subprocess.Popen([sys.executable, "-m", "sitl_stub", "--bind", "127.0.0.1:0", "--gcs",
                                      f"127.0.0.1:{relay.port}", "--speed", str(SPEED)], cwd=ROOT,

@@ -84,6 +84,36 @@ def test_wrong_key_rejected():
     assert gcs.feed(_attitude(ap)) == [] and gcs.bad_frames == 1
 
 
+@pytest.mark.parametrize("datagram", [False, True])
+def test_heartbeat_signed_with_a_wrong_key_is_rejected_although_heartbeat_is_whitelisted(datagram):
+    ap = MavlinkCodec(1, 1, signing_key=b"a" * 32)
+    gcs = MavlinkCodec(signing_key=b"b" * 32)
+    forged = ap.encode(ap.mav.heartbeat_encode(2, 12, 29, 393216, 4))
+    assert gcs.feed(forged, datagram=datagram) == [] and gcs.bad_frames == 1
+
+
+def test_parse_work_per_datagram_is_bounded():
+    """A datagram of back-to-back false frame starts costs at most MAX_FALSE_STARTS (+1) bad frames."""
+    from ddpi_mav.link.codec import MAX_FALSE_STARTS
+
+    ap, gcs = _pair()
+    junk = b"\xfd\x00\x00" + bytes(9)          # claims an empty MAVLink 2 frame with a wrong CRC
+    data = junk * 170 + _attitude(ap)            # 2,040 + 40 bytes: 170 false starts before a good frame
+    gcs.feed(data, datagram=True)
+    assert gcs.bad_frames <= MAX_FALSE_STARTS + 1
+
+
+def test_frames_of_unknown_ids_come_back_with_their_header():
+    """PX4's development-dialect messages the dialect cannot decode still give sender and sequence."""
+    ap, gcs = _pair()
+    first, unknown, last = _attitude(ap, 1), bytearray(_attitude(ap, 2)), _attitude(ap, 3)
+    unknown[7:10] = (380).to_bytes(3, "little")   # an id no installed dialect knows (TIME_ESTIMATE_TO_TARGET)
+    frames = gcs.feed_frames(first + bytes(unknown) + last)
+    assert [(f.msg is None, f.sysid, f.compid, f.seq, f.msgid) for f in frames] == [
+        (False, 1, 1, 0, 30), (True, 1, 1, 1, 380), (False, 1, 1, 2, 30)]
+    assert gcs.unknown_frames == 1 and gcs.bad_frames == 0
+
+
 def test_load_signing_key_formats(tmp_path):
     raw = bytes(range(32))
     (tmp_path / "raw").write_bytes(raw)
