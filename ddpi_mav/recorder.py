@@ -97,17 +97,13 @@ class TelemetryLogger:
 
     # -- periodic work ---------------------------------------------------------------------------
     def write_link_stats(self) -> None:
-        """Write the link's loss statistics now on ``/ddpi/link``."""
-        stats = self.vehicle.loss_stats()
-        total = stats["total"]
-        t_now = time.time_ns()
-        est = self.vehicle.vehicle_time_s(at_ns=t_now)
-        fields = {"t_boot_s": None if math.isnan(est) else est, **{k: total[k] for k in
-                  ("received", "lost", "duplicates", "reordered")},
-                  "bad_frames": stats["bad_frames"], "unknown_frames": stats["unknown_frames"],
-                  "datagrams": stats["datagrams"], "logged": self.written, "ignored": self.ignored,
-                  "senders": stats["senders"]}
-        self.log.write(LINK_TOPIC, fields, t_now)
+        """Write the link's statistics now on ``/ddpi/link``.
+
+        Top-level ``received``/``lost``/``duplicates``/``reordered`` are the vehicle's system's;
+        ``others_frames`` (frames of other systems), ``others_datagrams`` (datagrams from other
+        addresses) and ``others`` (their details) what came from elsewhere; ``senders`` per sender.
+        """
+        self.log.write(LINK_TOPIC, link_fields(self.vehicle, logged=self.written, ignored=self.ignored), time.time_ns())
 
     async def _periodic(self) -> None:
         next_stats = time.monotonic() + self.link_stats_period_s
@@ -124,3 +120,17 @@ class TelemetryLogger:
             raise
         except BaseException as error:  # noqa: BLE001 - surfaced by the owner through .error
             self.error = error
+
+
+def link_fields(vehicle: Vehicle, **extra: Any) -> dict[str, Any]:
+    """The ``/ddpi/link`` record of a vehicle's link now (see :meth:`TelemetryLogger.write_link_stats`)."""
+    stats = vehicle.loss_stats()
+    own, others = stats["vehicle"], stats["others"]
+    est = vehicle.vehicle_time_s(at_ns=time.time_ns())
+    return {"t_boot_s": None if math.isnan(est) else est,
+            **{k: own[k] for k in ("received", "lost", "duplicates", "reordered", "loss_pct")},
+            "bad_frames": stats["bad_frames"], "unknown_frames": stats["unknown_frames"],
+            "datagrams": stats["datagrams"], "others_frames": others["frames_foreign"],
+            "others_datagrams": others["datagrams_other_address"], **extra,
+            "vehicle": f"{vehicle.sysid}/{vehicle.compid}", "others": others, "socket": stats["socket"],
+            "senders": stats["senders"], "total": stats["total"]}

@@ -79,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", type=_fraction, help="fraction of outgoing datagrams dropped (default 0)")
     p.add_argument("--physics-rate-hz", type=float, choices=(500.0, 1000.0), help="physics rate (default 500)")
     p.add_argument("--home", type=float, nargs=3, metavar=("LAT_DEG", "LON_DEG", "ALT_M"), help="local origin")
-    p.add_argument("--signing-key-file", help="MAVLink 2 signing key (32 bytes, 64 hex digits or a passphrase)")
+    p.add_argument("--signing-key", dest="signing_key_file", metavar="FILE",
+                   help="MAVLink 2 signing key file (32 bytes, 64 hex digits or a passphrase)")
+    p.add_argument("--signing-key-file", dest="signing_key_file", help=argparse.SUPPRESS)  # former name
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                    help="set a PX4 parameter at start, e.g. COM_OF_LOSS_T=1.0 (repeatable)")
     p.add_argument("--config", help="TOML file with [vehicle], [server] and [params] tables")

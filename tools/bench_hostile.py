@@ -14,7 +14,7 @@ Printed per scenario: vehicle messages logged vs sent (ATTITUDE for ``record``; 
 message vs the stub's frames for ``fly``), foreign messages logged (must be 0), datagrams that reached
 the stray sender (must be 0), the stray's datagrams, and the companion's exit code.
 
-    python tools/bench_hostile.py [--rate 1100] [--seconds 6] [--root DIR]
+    python tools/bench_hostile.py [--rate 1100] [--seconds 6] [--root DIR] [--sysid 1]
 
 ``--root`` runs the companion from another checkout (e.g. the code before the fixes).
 """
@@ -155,11 +155,15 @@ def _vehicle_count(log, topic: str | None = None) -> int:
     return sum(len(log.topic(t)) for t in topics if t in log.topics)
 
 
-def bench_record(rate: float, seconds: float, root: Path, out: Path) -> dict:
+def _sysid_flag(sysid: int | None) -> list[str]:
+    return [] if sysid is None else ["--sysid", str(sysid)]
+
+
+def bench_record(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None) -> dict:
     """``record`` with the stray heard first; ATTITUDE logged vs sent by the vehicle."""
     port = free_port()
     proc = _companion(root, "record", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
-                      "--duration-s", f"{seconds + 2.0:g}")
+                      "--duration-s", f"{seconds + 2.0:g}", *_sysid_flag(sysid))
     wait_bound(port, proc)
     stray = StraySender(("127.0.0.1", port), rate, seconds)
     stray.start()
@@ -181,7 +185,7 @@ def bench_record(rate: float, seconds: float, root: Path, out: Path) -> dict:
     return result
 
 
-def bench_fly(rate: float, seconds: float, root: Path, out: Path) -> dict:
+def bench_fly(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None) -> dict:
     """``fly --policy pd`` on the lockstep stub with the stray aiming at the companion's port."""
     from sitl_stub.server import StubConfig, StubServer
 
@@ -189,7 +193,7 @@ def bench_fly(rate: float, seconds: float, root: Path, out: Path) -> dict:
     stray = StraySender(("127.0.0.1", port), rate, seconds + 30.0)
     server = StubServer(StubConfig(bind=("127.0.0.1", 0), gcs=("127.0.0.1", port), lockstep=True))
     proc = _companion(root, "fly", "--policy", "pd", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
-                      "--duration-s", f"{seconds:g}", "--takeoff-alt-m", "1", "--quiet")
+                      "--duration-s", f"{seconds:g}", "--takeoff-alt-m", "1", "--quiet", *_sysid_flag(sysid))
     wait_bound(port, proc)
     stray.start()
     time.sleep(0.5)
@@ -214,13 +218,14 @@ def bench_fly(rate: float, seconds: float, root: Path, out: Path) -> dict:
 
 
 def run(scenarios: tuple[str, ...] = ("record", "fly"), rate: float = 1100.0, seconds: float = 6.0,
-        root: Path | str = ROOT, out_dir: Path | str | None = None) -> list[dict]:
-    """Run the scenarios; a list of result dicts (see the module docstring)."""
+        root: Path | str = ROOT, out_dir: Path | str | None = None, sysid: int | None = None) -> list[dict]:
+    """Run the scenarios (``sysid``: pass ``--sysid``); a list of result dicts (see the module docstring)."""
     root = Path(root)
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(out_dir) if out_dir else Path(tmp)
         bench = {"record": bench_record, "fly": bench_fly}
-        return [bench[name](rate, seconds, root, where / f"hostile-{name}.mcap") for name in scenarios]
+        return [{**bench[name](rate, seconds, root, where / f"hostile-{name}.mcap", sysid), "sysid": sysid}
+                for name in scenarios]
 
 
 def main() -> None:
@@ -229,10 +234,11 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=6.0)
     p.add_argument("--root", type=Path, default=ROOT, help="checkout the companion runs from")
     p.add_argument("--scenario", choices=("record", "fly"), action="append")
+    p.add_argument("--sysid", type=int, default=None, help="pass --sysid N to the companion (absent before the fixes)")
     a = p.parse_args()
-    for r in run(tuple(a.scenario or ("record", "fly")), a.rate, a.seconds, a.root):
+    for r in run(tuple(a.scenario or ("record", "fly")), a.rate, a.seconds, a.root, sysid=a.sysid):
         pct = 100.0 * r["vehicle_logged"] / r["vehicle_sent"] if r["vehicle_sent"] else 0.0
-        print(f"{r['scenario']:>6}: vehicle logged {r['vehicle_logged']} / sent {r['vehicle_sent']} ({pct:.1f} %), "
+        print(f"{r['scenario']:>6}{'' if r['sysid'] is None else ' --sysid ' + str(r['sysid'])}: vehicle logged {r['vehicle_logged']} / sent {r['vehicle_sent']} ({pct:.1f} %), "
               f"foreign logged {r['foreign_logged']}, datagrams to the stray {r['stray_replies']}, "
               f"stray sent {r['stray_datagrams']} ({r['stray_oversized']} of 65,000 B), exit {r['exit']}")
         for key in ("summary", "stop", "stderr"):

@@ -16,10 +16,11 @@ import sys
 import time
 from pathlib import Path
 
+from ddpi_mav.commands.connect_flags import add_connect_arguments, vehicle_options
 from ddpi_mav.errors import CommandError, ConfigError, DdpiError, NoHeartbeatError
 from ddpi_mav.flightlog.writer import FlightLogWriter
 from ddpi_mav.link.codec import message_id
-from ddpi_mav.link.url import DEFAULT_URL, parse_url
+from ddpi_mav.link.url import parse_url
 from ddpi_mav.link.vehicle import Vehicle
 from ddpi_mav.recorder import TelemetryLogger
 
@@ -51,8 +52,7 @@ def _rate(text: str) -> tuple[str, float]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--connect", default=DEFAULT_URL, metavar="URL",
-                        help=f"udpin://HOST:PORT, udpout://HOST:PORT or udp://:PORT (default {DEFAULT_URL})")
+    add_connect_arguments(parser, check_url=False)  # a bad URL: one-line error, exit 1 (run)
     parser.add_argument("-o", "--output", required=True, type=Path, metavar="FILE.mcap", help="output flight log")
     parser.add_argument("--duration-s", type=_positive, default=None, help="stop after this many seconds")
     parser.add_argument("--rate-hz", type=_rate, action="append", default=[], metavar="NAME=HZ",
@@ -60,8 +60,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--heartbeat-timeout-s", type=_positive, default=10.0,
                         help="give up if no autopilot is heard within this time (default 10, "
                              "or the whole duration when that is shorter)")
-    parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
-                        help="MAVLink 2 signing key file (32 bytes, 64 hex digits or a passphrase)")
     parser.add_argument("--all-components", action="store_true",
                         help="also log the other components of the vehicle's system")
 
@@ -81,7 +79,7 @@ async def _record(args: argparse.Namespace) -> str:
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, lambda: (reason.update(value="USER_ABORT"), stop.set()))
     log = FlightLogWriter(args.output, {"connection": args.connect, "command": "record"})
-    vehicle = Vehicle(args.connect, passive=True, signing_key=args.signing_key)
+    vehicle = Vehicle(args.connect, passive=True, **vehicle_options(args))
     try:
         await vehicle.open()
         logger = TelemetryLogger(vehicle, log, all_components=args.all_components).start()
@@ -140,13 +138,25 @@ async def _request(vehicle: Vehicle, name: str, hz: float) -> None:
 
 def _summary(log: FlightLogWriter, vehicle: Vehicle, elapsed_s: float) -> str:
     stats = vehicle.loss_stats()
-    total = stats["total"]
     lines = [f"recorded {log.message_count} messages in {elapsed_s:.1f} s to {log.path} "
              f"(vehicle {vehicle.sysid}/{vehicle.compid})",
              f"{'topic':<36}{'count':>9}{'rate_hz':>10}"]
     for topic, count in sorted(log.counts.items()):
         lines.append(f"{topic:<36}{count:>9}{count / elapsed_s if elapsed_s > 0 else 0:>10.1f}")
-    lines.append(f"link: received {total['received']}, lost {total['lost']} ({total['loss_pct']:.2f} %), "
-                 f"duplicates {total['duplicates']}, reordered {total['reordered']}, "
-                 f"bad frames {stats['bad_frames']}, unknown frames {stats['unknown_frames']}")
+    lines += _link_lines(stats, vehicle)
     return "\n".join(lines)
+
+
+def _link_lines(stats: dict, vehicle: Vehicle) -> list[str]:
+    """The vehicle's loss, then what came from elsewhere (other systems, other addresses, junk)."""
+    own, others, sock = stats["vehicle"], stats["others"], stats["socket"]
+    lines = [f"link: vehicle {vehicle.sysid}: received {own['received']}, lost {own['lost']} "
+             f"({own['loss_pct']:.2f} %), duplicates {own['duplicates']}, reordered {own['reordered']}, "
+             f"bad frames {stats['bad_frames']}, unknown frames {stats['unknown_frames']}"]
+    drops = "not reported" if sock.get("os_dropped") is None else sock["os_dropped"]
+    lines.append(f"from elsewhere: {others['frames_foreign']} frames of other systems"
+                 + (f" (autopilots {', '.join(others['autopilots'])})" if others["autopilots"] else "")
+                 + f", {others['datagrams_other_address']} datagrams from other addresses, "
+                 f"{sock.get('oversized', 0)} oversized datagrams dropped, {others['unsigned_ignored']} unsigned "
+                 f"frames ignored; socket drops {drops}")
+    return lines

@@ -61,7 +61,8 @@ def link_summary(log: FlightLog) -> dict[str, Any] | None:
     data = log.topics.get(LINK_TOPIC)
     if data is None or not len(data):
         return None
-    keys = ("received", "lost", "duplicates", "reordered", "bad_frames", "unknown_frames", "datagrams")
+    keys = ("received", "lost", "duplicates", "reordered", "bad_frames", "unknown_frames", "datagrams",
+            "others_frames", "others_datagrams")
     out: dict[str, Any] = {}
     for k in keys:
         col = data.fields.get(k)
@@ -92,7 +93,10 @@ def format_summary(summary: dict[str, Any]) -> str:
     if link:
         lines.append(f"link: received {link.get('received', 0)}, lost {link.get('lost', 0)} "
                      f"({link['loss_pct']:.2f} %), duplicates {link.get('duplicates', 0)}, "
-                     f"reordered {link.get('reordered', 0)}, bad frames {link.get('bad_frames', 0)}")
+                     f"reordered {link.get('reordered', 0)}, bad frames {link.get('bad_frames', 0)}"
+                     + (f"; from elsewhere: {link['others_frames']} frames of other systems, "
+                        f"{link.get('others_datagrams', 0)} datagrams from other addresses"
+                        if "others_frames" in link else ""))
     for name, record in summary["metadata"].items():
         lines.append(f"metadata {name}: " + json.dumps(record, sort_keys=True))
     return "\n".join(lines)

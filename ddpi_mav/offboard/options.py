@@ -13,8 +13,8 @@ import signal
 import sys
 from typing import Any
 
-from ddpi_mav.errors import ConfigError, FlightError
-from ddpi_mav.link.url import DEFAULT_URL, parse_url
+from ddpi_mav.commands.connect_flags import add_connect_arguments, connection_url, vehicle_options
+from ddpi_mav.errors import FlightError
 from ddpi_mav.offboard.control import INNER_MODES
 from ddpi_mav.offboard.flight import COMMANDERS, fly
 from ddpi_mav.offboard.safety import Geofence, Limits, StopReason, Watchdog
@@ -72,15 +72,6 @@ def floats(n: int):
     return parse
 
 
-def connection_url(text: str) -> str:
-    """A MAVLink URL as ``ddpi_mav.link.url.parse_url`` accepts it (a bad one is a usage error)."""
-    try:
-        parse_url(text)
-    except ConfigError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-    return text
-
-
 def _number(text: str) -> float:
     try:
         value = float(text)
@@ -102,8 +93,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
     """Connection, trajectory, streaming and safety flags (usage errors become one line)."""
     one_line_usage_errors(parser)
     g = parser.add_argument_group("vehicle and log")
-    g.add_argument("--connect", type=connection_url, default=DEFAULT_URL, metavar="URL",
-                   help=f"MAVLink URL, udpin://HOST:PORT or udpout://HOST:PORT (default {DEFAULT_URL})")
+    add_connect_arguments(g)
     g.add_argument("-o", "--output", required=True, metavar="FILE.mcap", help="flight log to write")
     g.add_argument("--commander", choices=COMMANDERS, default="mavlink", help="command channel (default mavlink)")
     g.add_argument("--heartbeat-timeout-s", type=positive, default=10.0, help="wait for the autopilot (s)")
@@ -216,7 +206,8 @@ async def _run(args: argparse.Namespace, policy_for: Any, exploration: Explorati
     loop.add_signal_handler(signal.SIGINT, abort.set)
     config = config_from_args(args)
     vehicle = await _unless_aborted(abort, Vehicle.connect(args.connect, heartbeat_timeout_s=args.heartbeat_timeout_s,
-                                                           link_loss_s=config.watchdog.link_loss_s))
+                                                           link_loss_s=config.watchdog.link_loss_s,
+                                                           **vehicle_options(args)))
     async with vehicle:
         policy: Policy = policy_for(await read_param(vehicle, "MPC_THR_HOVER"))
         return await fly_vehicle(vehicle, policy, reference_from_args(args), args.duration_s, args.output,
@@ -239,4 +230,4 @@ async def _unless_aborted(abort: asyncio.Event, coro: Any) -> Any:
     return task.result()
 
 
-__all__ = ["add_flight_arguments", "add_pd_arguments", "run_flight", "fly"]
+__all__ = ["add_flight_arguments", "add_pd_arguments", "run_flight", "fly", "connection_url"]

@@ -61,7 +61,7 @@ def test_replies_go_only_to_the_vehicle_never_to_a_stray_sender():
         vehicle = Vehicle("udpin://127.0.0.1:0", sysid=1)
         await vehicle.open()
         stray = Stray()
-        noise = asyncio.ensure_future(_stray_traffic(stray, vehicle.local_address, 3.0))
+        noise = asyncio.ensure_future(_stray_traffic(stray, vehicle.local_address, 2.0))
         await asyncio.sleep(0.2)   # the stray is heard first
         peer = FakeAutopilot(PeerConfig(gcs=vehicle.local_address)).start()
         try:
@@ -211,3 +211,14 @@ def test_with_a_key_an_unsigned_heartbeat_cannot_fake_a_mode_change():
             forger.close()
             await vehicle.close()
     asyncio.run(main())
+
+
+def test_hostile_benchmark_record_keeps_the_vehicle_and_only_the_vehicle():
+    """tools/bench_hostile.py, short: ~1,100 datagrams/s, 10 % of 65,000 B, blasts, sysid 42 heard first."""
+    from tools.bench_hostile import run as bench
+
+    (r,) = bench(scenarios=("record",), rate=1100.0, seconds=2.5, sysid=1)
+    assert r["exit"] == 0 and r["stray_oversized"] > 100
+    assert r["vehicle_logged"] >= 0.99 * r["vehicle_sent"] > 0
+    assert r["foreign_logged"] == 0 and r["stray_replies"] == 0
+    assert "vehicle 1:" in r["summary"][0] and "(autopilots 42/1)" in r["summary"][1]
