@@ -18,6 +18,7 @@ Rules (docs/link.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from ddpi_mav.link.codec import Frame, dialect
 from ddpi_mav.link.seqstats import SenderStats, SequenceTracker
@@ -105,6 +106,36 @@ class Gate:
     def other_autopilots(self) -> list[tuple[int, int]]:
         """Autopilots heard besides the pinned one."""
         return sorted(src for src in self.autopilots if src != self.pinned)
+
+    def autopilots_warning(self, url: str) -> str:
+        """The warning naming every autopilot heard when there is more than one and none was asked for."""
+        if self.sysid is not None or self.pinned is None or not self.other_autopilots():
+            return ""
+        return (f"more than one autopilot heard on {url}: {_ids(self.autopilots)}; "
+                f"using {self.pinned[0]}/{self.pinned[1]} (the first heard); choose with --sysid")
+
+    def discovery_hint(self) -> str:
+        """What was heard, for the "no autopilot heartbeat" error."""
+        hint = f"; autopilots heard: {_ids(self.autopilots)}" if self.autopilots else ""
+        if self.unsigned_autopilots:
+            hint += f"; unsigned heartbeats (ignored with a signing key) from {_ids(self.unsigned_autopilots)}"
+        return hint
+
+    def stats(self, bad_frames: int, unknown_frames: int, signing: dict | None, socket: dict) -> dict[str, Any]:
+        """``Vehicle.loss_stats()``: per sender, all senders, the vehicle's system, the others, the socket."""
+        senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(self.seq.senders.items())}
+        others = {**self.other_stats().as_dict(), "frames_foreign": self.foreign_frames,
+                  "datagrams_other_address": socket.get("from_others", 0), "unsigned_ignored": self.unsigned_ignored,
+                  "untracked_frames": self.untracked_frames, "autopilots": [f"{s}/{c}" for s, c in self.other_autopilots()]}
+        address = None if self.address is None else f"{self.address[0]}:{self.address[1]}"
+        return {"senders": senders, "total": self.seq.totals().as_dict(), "bad_frames": bad_frames,
+                "unknown_frames": unknown_frames, "datagrams": socket.get("datagrams", 0),
+                "vehicle": self.vehicle_stats().as_dict(), "others": others, "socket": socket,
+                "reply_address": address, "reply_address_changes": self.address_changes, "signing": signing}
+
+
+def _ids(sources) -> str:
+    return ", ".join(f"{s}/{c}" for s, c in sorted(sources))
 
 
 def _sum(stats) -> SenderStats:

@@ -23,19 +23,15 @@ from ddpi_mav.errors import LinkError, NoHeartbeatError
 from ddpi_mav.link import telemetry as tm
 from ddpi_mav.link.actions import VehicleActions
 from ddpi_mav.link.clock import CompanionClock, VehicleClock
-from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, dialect, load_signing_key
+from ddpi_mav.link.codec import MavlinkCodec, boot_time_getter, load_signing_key
 from ddpi_mav.link.command import CommandSender
 from ddpi_mav.link.gate import CANDIDATE, DROP, Gate
+from ddpi_mav.link.housekeeping import VehicleHousekeeping, own_ids
 from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
 Listener = Callable[[Any, int], None]
-_TICK_S = 0.05
-#: identity -> (MAV_TYPE of our HEARTBEAT, our component id); an onboard controller takes the vehicle's sysid
-IDENTITIES = {"onboard": (dialect.MAV_TYPE_ONBOARD_CONTROLLER, dialect.MAV_COMP_ID_ONBOARD_COMPUTER),
-              "gcs": (dialect.MAV_TYPE_GCS, 190)}
-GCS_SYSID = 245
 
 
 def _stderr_warning(text: str) -> None:
@@ -48,7 +44,7 @@ class TelemetryTimeout(LinkError, TimeoutError):
     """No telemetry newer than the requested vehicle time arrived in time."""
 
 
-class Vehicle(VehicleActions):
+class Vehicle(VehicleActions, VehicleHousekeeping):
     """A MAVLink autopilot seen through one UDP endpoint; build it with :meth:`connect`.
 
     Parameters (of :meth:`connect` and the constructor)
@@ -82,14 +78,10 @@ class Vehicle(VehicleActions):
                  warn: Callable[[str], None] | None = _stderr_warning) -> None:
         self.endpoint = parse_url(url)
         key = signing_key if isinstance(signing_key, (bytes, type(None))) else load_signing_key(signing_key)
-        if identity not in IDENTITIES:
-            raise LinkError(f"unknown identity {identity!r}; use one of {', '.join(IDENTITIES)}")
         self.identity = identity
         wanted = sysid if sysid is not None else target_system
         self._fixed_src = src_system is not None
-        if src_system is None:
-            src_system = GCS_SYSID if identity == "gcs" else (wanted or 1)
-        src_component = IDENTITIES[identity][1] if src_component is None else src_component
+        src_system, src_component = own_ids(identity, wanted, src_system, src_component)
         self.codec = MavlinkCodec(src_system, src_component, signing_key=key)
         self.gate = Gate(wanted, compid, require_signed=key is not None)
         self.warn = warn
@@ -152,16 +144,7 @@ class Vehicle(VehicleActions):
             link = self._link
             heard = f"{link.datagrams_received} datagrams, {self.codec.bad_frames} bad frames" if link else "nothing"
             raise NoHeartbeatError(f"no autopilot heartbeat on {self.endpoint.url} within {timeout_s:g} s "
-                                   f"(received {heard}{self._discovery_hint()})") from None
-
-    def _discovery_hint(self) -> str:
-        gate, hint = self.gate, ""
-        if gate.autopilots:
-            hint += "; autopilots heard: " + ", ".join(f"{s}/{c}" for s, c in sorted(gate.autopilots))
-        if gate.unsigned_autopilots:
-            hint += ("; unsigned heartbeats (ignored with a signing key) from "
-                     + ", ".join(f"{s}/{c}" for s, c in sorted(gate.unsigned_autopilots)))
-        return hint
+                                   f"(received {heard}{self.gate.discovery_hint()})") from None
 
     async def close(self) -> None:
         """Stop the background tasks and close the socket (idempotent)."""
@@ -275,19 +258,10 @@ class Vehicle(VehicleActions):
     # -- statistics ---------------------------------------------------------------------------
     def loss_stats(self) -> dict[str, Any]:
         """Per-sender received/lost/duplicates/reordered from sequence numbers, frame errors, and
-        separately the vehicle's system (``vehicle``) and everything else (``others``)."""
-        gate, link = self.gate, self._link
-        senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(gate.seq.senders.items())}
-        link_stats = link.stats() if link else {}
-        others = {**gate.other_stats().as_dict(), "frames_foreign": gate.foreign_frames,
-                  "datagrams_other_address": link_stats.get("from_others", 0),
-                  "unsigned_ignored": gate.unsigned_ignored, "untracked_frames": gate.untracked_frames,
-                  "autopilots": [f"{s}/{c}" for s, c in gate.other_autopilots()]}
-        return {"senders": senders, "total": gate.seq.totals().as_dict(), "bad_frames": self.codec.bad_frames,
-                "unknown_frames": self.codec.unknown_frames, "datagrams": link_stats.get("datagrams", 0),
-                "vehicle": gate.vehicle_stats().as_dict(), "others": others, "socket": link_stats,
-                "reply_address": _address_text(gate.address), "reply_address_changes": gate.address_changes,
-                "signing": self.codec.signing_stats() if self.codec.mav.signing.secret_key else None}
+        separately the vehicle's system (``vehicle``) and everything else (``others``); docs/link.md."""
+        signing = self.codec.signing_stats() if self.codec.mav.signing.secret_key else None
+        return self.gate.stats(self.codec.bad_frames, self.codec.unknown_frames, signing,
+                               self._link.stats() if self._link else {})
 
     # -- receive path ----------------------------------------------------------------------------
     def _on_datagram(self, data: bytes, addr: tuple, t_recv_ns: int) -> None:
@@ -326,11 +300,9 @@ class Vehicle(VehicleActions):
 
     def _warn_autopilots(self) -> None:
         self._autopilots_warned = len(self.gate.autopilots)
-        others = self.gate.other_autopilots()
-        if others and self.warn is not None and self.gate.sysid is None:
-            self.warn(f"more than one autopilot heard on {self.endpoint.url}: "
-                      + ", ".join(f"{s}/{c}" for s, c in sorted(self.gate.autopilots))
-                      + f"; using {self.sysid}/{self.compid} (the first heard); choose with --sysid")
+        text = self.gate.autopilots_warning(self.endpoint.url)
+        if text and self.warn is not None:
+            self.warn(text)
 
     def _on_autopilot(self, msg: Any, name: str, t_recv_ns: int) -> None:
         self._latest[name] = (msg, t_recv_ns)
@@ -372,46 +344,3 @@ class Vehicle(VehicleActions):
     def _on_statustext(self, msg: Any, src: tuple[int, int], _t_recv_ns: int) -> None:
         if src[0] == self.sysid:
             self.last_statustext = str(msg.text)
-
-    def _on_timesync(self, msg: Any, src: tuple[int, int], t_recv_ns: int) -> None:
-        if src != (self.sysid, self.compid):
-            return
-        if msg.tc1 == 0:  # the vehicle asks: answer (unless passive) with our clock; its ts1 is its clock now
-            self.clock.add_message(t_recv_ns, msg.ts1 * 1e-9)
-            if not self.passive:
-                tc1 = self.companion_clock.now_ns(self.vehicle_time_s(at_ns=t_recv_ns), t_recv_ns)
-                self.send(self.codec.mav.timesync_encode(tc1, msg.ts1))
-            return
-        t_send = self._timesync_out.pop(msg.ts1, None)
-        if t_send is not None:
-            self.clock.add_timesync(t_send, t_recv_ns, msg.tc1 * 1e-9)
-
-    # -- background ------------------------------------------------------------------------------
-    async def _housekeeping(self) -> None:
-        next_hb = next_sync = time.monotonic()
-        while True:
-            now = time.monotonic()
-            announce = self.endpoint.direction == "out" and self.sysid is None
-            if (self.heartbeat_hz > 0 or announce) and now >= next_hb:
-                self.send(self.codec.mav.heartbeat_encode(IDENTITIES[self.identity][0], dialect.MAV_AUTOPILOT_INVALID,
-                                                          0, 0, dialect.MAV_STATE_ACTIVE))
-                next_hb = now + 1.0 / (self.heartbeat_hz or 1.0)
-            if self.timesync_hz > 0 and self.sysid is not None and now >= next_sync:
-                self._send_timesync()
-                fast = self.clock.samples() < 5
-                next_sync = now + (0.1 if fast else 1.0 / self.timesync_hz)
-            if self.sysid is not None and self.heartbeat_age_s() > self.link_loss_s:
-                self.link_lost = True
-            await asyncio.sleep(_TICK_S)
-
-    def _send_timesync(self) -> None:
-        t_ns = time.time_ns()
-        cutoff = t_ns - 5_000_000_000
-        for ts in [ts for ts in self._timesync_out if ts < cutoff]:
-            del self._timesync_out[ts]
-        self._timesync_out[t_ns] = t_ns
-        self.send(self.codec.mav.timesync_encode(0, t_ns))
-
-
-def _address_text(addr: tuple | None) -> str | None:
-    return None if addr is None else f"{addr[0]}:{addr[1]}"
