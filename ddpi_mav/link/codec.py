@@ -88,6 +88,7 @@ class MavlinkCodec:
         self.frames_received = 0     #: good frames decoded
         self.bytes_received = 0
         self.last_bad_reason = ""
+        self._keyed = False
         if signing_key is not None:
             self.enable_signing(signing_key, allow_unsigned=allow_unsigned, link_id=link_id)
 
@@ -147,7 +148,7 @@ class MavlinkCodec:
         return frames
 
     def _frame(self, data: bytes, pos: int, end: int, flags: int) -> Frame | None:
-        raw = bytes(data[pos:end])
+        raw = data if pos == 0 and end == len(data) else bytes(data[pos:end])
         if flags & ~_SIGNED:
             self._bad(f"invalid incompat_flags 0x{flags:x}")
             return None
@@ -173,7 +174,7 @@ class MavlinkCodec:
 
     def _signature_failed(self, msg: Any) -> bool:
         """True for a frame that carries a signature which did not verify (wrong key, replay)."""
-        return (self.mav.signing.secret_key is not None and bool(msg._header.incompat_flags & _SIGNED)
+        return (self._keyed and bool(msg._header.incompat_flags & _SIGNED)
                 and not getattr(msg, "_signed", False))
 
     def _bad(self, reason: str) -> None:
@@ -201,6 +202,7 @@ class MavlinkCodec:
         signing.link_id = int(link_id) & 0xFF
         signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 1e5)
         signing.allow_unsigned_callback = _allow_ids(allowed)
+        self._keyed = True
 
     def signing_stats(self) -> dict[str, int]:
         """Counters of the signing layer (good/bad signatures, unsigned accepted/rejected)."""

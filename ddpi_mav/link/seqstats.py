@@ -118,6 +118,12 @@ class SequenceTracker:
             stats.last_seq = seq
             stats._measure_rate(t_s, gap=False)
             return True
+        if seq == (stats.last_seq + 1) & 0xFF and (t_s is None or stats._last_t is None
+                                                   or (t_s - stats._last_t) * stats.rate_hz < _HALF):
+            stats._missing[seq] = 0   # the common case: the next frame, no silence worth a cycle
+            stats.last_seq = seq
+            stats._measure_rate(t_s, gap=False)
+            return True
         behind = (stats.last_seq - seq) & 0xFF
         if 0 < behind < _HALF and stats._missing[seq] and not _long_silence(stats, t_s):
             stats._missing[seq] = 0
