@@ -14,7 +14,7 @@ Printed per scenario: vehicle messages logged vs sent (ATTITUDE for ``record``; 
 message vs the stub's frames for ``fly``), foreign messages logged (must be 0), datagrams that reached
 the stray sender (must be 0), the stray's datagrams, and the companion's exit code.
 
-    python tools/bench_hostile.py [--rate 1100] [--seconds 6] [--root DIR] [--sysid 1]
+    python tools/bench_hostile.py [--rate 1100] [--seconds 6] [--root DIR] [--sysid 1] [--vehicle-first]
 
 ``--root`` runs the companion from another checkout (e.g. the code before the fixes).
 """
@@ -159,18 +159,21 @@ def _sysid_flag(sysid: int | None) -> list[str]:
     return [] if sysid is None else ["--sysid", str(sysid)]
 
 
-def bench_record(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None) -> dict:
-    """``record`` with the stray heard first; ATTITUDE logged vs sent by the vehicle."""
+def bench_record(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None,
+                 stray_first: bool = True) -> dict:
+    """``record`` with the stray heard first (or the vehicle); ATTITUDE logged vs sent by the vehicle."""
     port = free_port()
     proc = _companion(root, "record", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
                       "--duration-s", f"{seconds + 2.0:g}", *_sysid_flag(sysid))
     wait_bound(port, proc)
     stray = StraySender(("127.0.0.1", port), rate, seconds)
-    stray.start()
-    time.sleep(0.5)
     peer = FakeAutopilot(PeerConfig(gcs=("127.0.0.1", port), rates_hz={"ATTITUDE": 250.0, "LOCAL_POSITION_NED": 50.0}))
-    with peer:
-        time.sleep(seconds - 0.5)
+    first, second = (stray, peer) if stray_first else (peer, stray)
+    first.start()
+    time.sleep(0.5)
+    second.start()
+    time.sleep(seconds - 0.5)
+    peer.stop()
     stray.join(timeout=seconds + 5)
     stdout, stderr = proc.communicate(timeout=seconds + 30)
     result = {"scenario": "record", "exit": proc.returncode, "stray_datagrams": stray.sent,
@@ -185,7 +188,8 @@ def bench_record(rate: float, seconds: float, root: Path, out: Path, sysid: int 
     return result
 
 
-def bench_fly(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None) -> dict:
+def bench_fly(rate: float, seconds: float, root: Path, out: Path, sysid: int | None = None,
+              stray_first: bool = True) -> dict:
     """``fly --policy pd`` on the lockstep stub with the stray aiming at the companion's port."""
     from sitl_stub.server import StubConfig, StubServer
 
@@ -195,9 +199,10 @@ def bench_fly(rate: float, seconds: float, root: Path, out: Path, sysid: int | N
     proc = _companion(root, "fly", "--policy", "pd", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
                       "--duration-s", f"{seconds:g}", "--takeoff-alt-m", "1", "--quiet", *_sysid_flag(sysid))
     wait_bound(port, proc)
-    stray.start()
+    first, second = (stray, server) if stray_first else (server, stray)
+    first.start()
     time.sleep(0.5)
-    server.start()
+    second.start()
     try:
         stdout, stderr = proc.communicate(timeout=seconds + 60)
     finally:
@@ -218,14 +223,16 @@ def bench_fly(rate: float, seconds: float, root: Path, out: Path, sysid: int | N
 
 
 def run(scenarios: tuple[str, ...] = ("record", "fly"), rate: float = 1100.0, seconds: float = 6.0,
-        root: Path | str = ROOT, out_dir: Path | str | None = None, sysid: int | None = None) -> list[dict]:
-    """Run the scenarios (``sysid``: pass ``--sysid``); a list of result dicts (see the module docstring)."""
+        root: Path | str = ROOT, out_dir: Path | str | None = None, sysid: int | None = None,
+        stray_first: bool = True) -> list[dict]:
+    """Run the scenarios (``sysid``: pass ``--sysid``; ``stray_first``: the stray starts 0.5 s before the
+    vehicle, else after it); a list of result dicts (see the module docstring)."""
     root = Path(root)
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(out_dir) if out_dir else Path(tmp)
         bench = {"record": bench_record, "fly": bench_fly}
-        return [{**bench[name](rate, seconds, root, where / f"hostile-{name}.mcap", sysid), "sysid": sysid}
-                for name in scenarios]
+        return [{**bench[name](rate, seconds, root, where / f"hostile-{name}.mcap", sysid, stray_first),
+                 "sysid": sysid, "stray_first": stray_first} for name in scenarios]
 
 
 def main() -> None:
@@ -235,10 +242,13 @@ def main() -> None:
     p.add_argument("--root", type=Path, default=ROOT, help="checkout the companion runs from")
     p.add_argument("--scenario", choices=("record", "fly"), action="append")
     p.add_argument("--sysid", type=int, default=None, help="pass --sysid N to the companion (absent before the fixes)")
+    p.add_argument("--vehicle-first", action="store_true", help="start the vehicle 0.5 s before the stray")
     a = p.parse_args()
-    for r in run(tuple(a.scenario or ("record", "fly")), a.rate, a.seconds, a.root, sysid=a.sysid):
+    for r in run(tuple(a.scenario or ("record", "fly")), a.rate, a.seconds, a.root, sysid=a.sysid,
+                 stray_first=not a.vehicle_first):
         pct = 100.0 * r["vehicle_logged"] / r["vehicle_sent"] if r["vehicle_sent"] else 0.0
-        print(f"{r['scenario']:>6}{'' if r['sysid'] is None else ' --sysid ' + str(r['sysid'])}: vehicle logged {r['vehicle_logged']} / sent {r['vehicle_sent']} ({pct:.1f} %), "
+        flags = ("" if r["sysid"] is None else f" --sysid {r['sysid']}") + ("" if r["stray_first"] else " (vehicle first)")
+        print(f"{r['scenario']:>6}{flags}: vehicle logged {r['vehicle_logged']} / sent {r['vehicle_sent']} ({pct:.1f} %), "
               f"foreign logged {r['foreign_logged']}, datagrams to the stray {r['stray_replies']}, "
               f"stray sent {r['stray_datagrams']} ({r['stray_oversized']} of 65,000 B), exit {r['exit']}")
         for key in ("summary", "stop", "stderr"):
