@@ -38,6 +38,7 @@ class Gate:
     require_signed: bool = False
     switch_after_s: float = 2.0
     max_senders: int = 32
+    own: tuple[int, int] | None = None   #: our ids: frames carrying them are echoes of ours, dropped
     pinned: tuple[int, int] | None = None
     address: tuple | None = None
     autopilots: dict[tuple[int, int], int] = field(default_factory=dict)   #: heartbeats per autopilot heard
@@ -46,12 +47,16 @@ class Gate:
     unsigned_ignored: int = 0
     untracked_frames: int = 0
     address_changes: int = 0
+    own_echoes: int = 0
     seq: SequenceTracker = field(default_factory=SequenceTracker)
     _address_t: float = -1e18
 
     def accept(self, frame: Frame, addr: tuple, t_s: float) -> int:
         """DROP (duplicate, foreign, untrusted), VEHICLE (the pinned system), CANDIDATE (before pinning)."""
         msg = frame.msg
+        if (frame.sysid, frame.compid) == self.own:
+            self.own_echoes += 1
+            return DROP
         if self.require_signed and not frame.signed:
             self.unsigned_ignored += 1
             if msg is not None and frame.msgid == _HEARTBEAT and tm.is_autopilot_heartbeat(msg):
@@ -126,7 +131,7 @@ class Gate:
         senders = {f"{s}/{c}": st.as_dict() for (s, c), st in sorted(self.seq.senders.items())}
         others = {**self.other_stats().as_dict(), "frames_foreign": self.foreign_frames,
                   "datagrams_other_address": socket.get("from_others", 0), "unsigned_ignored": self.unsigned_ignored,
-                  "untracked_frames": self.untracked_frames, "autopilots": [f"{s}/{c}" for s, c in self.other_autopilots()]}
+                  "untracked_frames": self.untracked_frames, "own_echoes": self.own_echoes, "autopilots": [f"{s}/{c}" for s, c in self.other_autopilots()]}
         address = None if self.address is None else f"{self.address[0]}:{self.address[1]}"
         return {"senders": senders, "total": self.seq.totals().as_dict(), "bad_frames": bad_frames,
                 "unknown_frames": unknown_frames, "datagrams": socket.get("datagrams", 0),

@@ -83,7 +83,7 @@ class Vehicle(VehicleActions, VehicleHousekeeping):
         self._fixed_src = src_system is not None
         src_system, src_component = own_ids(identity, wanted, src_system, src_component)
         self.codec = MavlinkCodec(src_system, src_component, signing_key=key)
-        self.gate = Gate(wanted, compid, require_signed=key is not None)
+        self.gate = Gate(wanted, compid, require_signed=key is not None, own=(src_system, src_component))
         self.warn = warn
         self.companion_clock = CompanionClock()
         self.link_loss_s = float(link_loss_s)
@@ -295,7 +295,8 @@ class Vehicle(VehicleActions, VehicleHousekeeping):
         self.sysid, self.compid = self.gate.pinned
         if self.identity == "onboard" and not self._fixed_src:
             self.codec.mav.srcSystem = self.sysid
-            self.commands.set_own_ids((self.sysid, self.codec.mav.srcComponent))
+            self.gate.own = (self.sysid, self.codec.mav.srcComponent)
+            self.commands.set_own_ids(self.gate.own)
         self._heard.set()
 
     def _warn_autopilots(self) -> None:

@@ -173,6 +173,7 @@ def test_identifies_as_an_onboard_controller_of_the_vehicle():
                     break
                 beats += [m for m in ap.feed(data, datagram=True) if m.get_type() == "HEARTBEAT"]
         hb = beats[0]
+        assert vehicle.loss_stats()["others"]["own_echoes"] == 0
         assert hb.type == dialect.MAV_TYPE_ONBOARD_CONTROLLER and hb.autopilot == dialect.MAV_AUTOPILOT_INVALID
         assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, dialect.MAV_COMP_ID_ONBOARD_COMPUTER)
     asyncio.run(main())

@@ -87,3 +87,4 @@ def test_exact_resend_is_a_duplicate_even_after_a_gap():
     assert tr.update(1, 1, 10, t_s=0.002, key=b"b")          # same number, other content: a genuine frame
     st = tr.senders[(1, 1)]
     assert st.duplicates == 1 and st.received == 2
+
