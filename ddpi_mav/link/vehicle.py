@@ -144,7 +144,11 @@ class Vehicle(VehicleActions, VehicleHousekeeping):
             link = self._link
             heard = f"{link.datagrams_received} datagrams, {self.codec.bad_frames} bad frames" if link else "nothing"
             raise NoHeartbeatError(f"no autopilot heartbeat on {self.endpoint.url} within {timeout_s:g} s "
-                                   f"(received {heard}{self.gate.discovery_hint()})") from None
+                                   f"(received {heard}{self.gate.discovery_hint()}{self._signing_hint()})") from None
+
+    def _signing_hint(self) -> str:
+        stats = self.codec.signing_stats() if self.codec.mav.signing.secret_key else None
+        return f"; {stats['bad']} frames signed with another key (or replayed)" if stats and stats["bad"] else ""
 
     async def close(self) -> None:
         """Stop the background tasks and close the socket (idempotent)."""

@@ -185,7 +185,7 @@ def test_a_heartbeat_signed_with_a_wrong_key_identifies_nothing():
         await vehicle.open()
         peer = FakeAutopilot(PeerConfig(gcs=vehicle.local_address, signing_key=b"b" * 32)).start()
         try:
-            with pytest.raises(NoHeartbeatError):
+            with pytest.raises(NoHeartbeatError, match="frames signed with another key"):
                 await vehicle.wait_heartbeat(1.5)
             assert vehicle.heartbeat is None and vehicle.loss_stats()["signing"]["bad"] >= 1
         finally:
