@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,10 @@ from ddpi_mav.errors import LogFormatError
 from ddpi_mav.flightlog.mcap_scan import MAGIC, ScanResult, scan
 
 
-_EXACT_INT = 2**53  # integers beyond this lose precision in float64
+_MAX_SAFE_INT = 2**53 - 1  # integers beyond this lose precision in float64
+_INT_TEXT = re.compile(r"-?[0-9]+")
+#: fields read as exact integers when they hold decimal strings, even where the schema does not say so
+_INT_SUFFIXES = ("_ns", "_usec", "_us")
 
 
 @dataclass
@@ -27,8 +31,10 @@ class TopicData:
     """Columnar data of one topic; ``fields`` maps each JSON field to an array of length N.
 
     Numeric scalars -> (N,) float64 (NaN where absent/null), except integer columns holding values
-    beyond 2**53 (``t_send_ns``), which stay exact as int64; lists -> (N, k) float64 (NaN-padded);
-    strings and anything else -> (N,) object.
+    beyond 2**53 (``t_send_ns``), which stay exact: int64 (uint64 above 2**63; object where some
+    are null). Such integers are read alike whether a log wrote them as JSON numbers (logs before
+    0.1.1) or as exact decimal strings (schema type ``["integer", "string"]``, fields named
+    ``*_ns``/``*_usec``). Lists -> (N, k) float64 (NaN-padded); strings and anything else -> (N,) object.
     """
 
     name: str
@@ -174,9 +180,38 @@ def _columns(rows: list[dict[str, Any]], properties: dict[str, Any]) -> dict[str
         values = [row.get(k) for row in rows]
         if k in properties and not any(k in row for row in rows):
             out[k] = _empty_column(properties[k], len(rows))
+        elif any(isinstance(v, str) for v in values) and _exact_int_field(k, properties.get(k)):
+            out[k] = _exact_int_column(values)
         else:
             out[k] = _column(values)
     return out
+
+
+def _exact_int_field(name: str, prop: dict[str, Any] | None) -> bool:
+    """True for a field whose decimal strings are exact integers (schema ``integer``, or ``*_ns``...)."""
+    kinds = (prop or {}).get("type", [])
+    return "integer" in ([kinds] if isinstance(kinds, str) else kinds) or name.endswith(_INT_SUFFIXES)
+
+
+def _exact_int_column(values: list[Any]) -> np.ndarray:
+    """A column of integers given as JSON numbers or exact decimal strings (None allowed)."""
+    ints: list[Any] = []
+    for v in values:
+        if isinstance(v, str) and _INT_TEXT.fullmatch(v):
+            ints.append(int(v))
+        elif v is None or (isinstance(v, int) and not isinstance(v, bool)):
+            ints.append(v)
+        else:
+            return _column(values)  # not an integer column after all
+    if not any(v is not None and abs(v) > _MAX_SAFE_INT for v in ints):
+        return _column(ints)
+    if any(v is None for v in ints):
+        return _objects(ints)
+    if all(-2**63 <= v < 2**63 for v in ints):
+        return np.array(ints, dtype=np.int64)  # e.g. t_send_ns: keep every nanosecond
+    if all(0 <= v < 2**64 for v in ints):
+        return np.array(ints, dtype=np.uint64)
+    return _objects(ints)
 
 
 def _empty_column(prop: dict[str, Any], n: int) -> np.ndarray:
@@ -202,8 +237,8 @@ def _column(values: list[Any]) -> np.ndarray:
         except (TypeError, ValueError):
             return _objects(values)
     if all(v is None or isinstance(v, (int, float)) for v in values):
-        if all(isinstance(v, int) for v in values) and any(abs(v) > _EXACT_INT for v in values):
-            return np.array(values, dtype=np.int64)  # e.g. t_send_ns: keep every nanosecond
+        if all(isinstance(v, int) for v in values) and any(abs(v) > _MAX_SAFE_INT for v in values):
+            return _exact_int_column(values)
         return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
     return _objects(values)
 

@@ -5,6 +5,11 @@ such as ``q`` or ``controls`` as JSON lists, ``char[]`` as strings) plus ``t_boo
 message's own ``time_boot_ms``/``time_usec`` in seconds, or, for messages without a boot
 timestamp (HEARTBEAT, SYS_STATUS, ...), the receiver's vehicle-clock estimate at reception
 (``null`` when there is none yet). Non-finite floats are written as ``null`` (strict JSON).
+
+Integers beyond +-(2**53 - 1) (host nanoseconds such as ``t_send_ns``, TIMESYNC ``ts1``, any
+64-bit MAVLink field) are written as their exact decimal string, so that no reader parsing
+JSON numbers as doubles (JavaScript, Foxglove) rounds them; smaller integers stay numbers.
+Their schema type is ``["integer", "string"]``; the reader turns both forms into exact ints.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import operator
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -38,11 +44,18 @@ SETPOINT_TOPIC = "/ddpi/setpoint"
 REFERENCE_TOPIC = "/ddpi/reference"
 EXCITATION_TOPIC = "/ddpi/excitation"
 EVENT_TOPIC = "/ddpi/event"
+TRACKING_ERROR_TOPIC = "/ddpi/tracking_error"
+
+#: the largest integer every IEEE double holds exactly (JavaScript's Number.MAX_SAFE_INTEGER)
+MAX_SAFE_INT = 2**53 - 1
 
 _NUM = {"type": ["number", "null"]}
 _INT = {"type": "integer"}
 _STR = {"type": "string"}
 _T_BOOT = {"type": ["number", "null"], "description": "vehicle boot time [s]"}
+_BIG_INT = {"type": ["integer", "string"], "pattern": "^-?[0-9]+$",
+            "description": "integer; its exact decimal string beyond +-(2**53 - 1)"}
+_HOST_NS = {**_BIG_INT, "description": "host time [ns since the Unix epoch], an exact decimal string"}
 
 
 def _vec(n: int, description: str = "") -> dict[str, Any]:
@@ -59,13 +72,13 @@ def _object(title: str, properties: dict[str, Any], required: list[str]) -> dict
 
 DDPI_SCHEMAS: dict[str, dict[str, Any]] = {
     SETPOINT_TOPIC: _object("ddpi.Setpoint", {
-        "t_boot_s": _T_BOOT, "t_send_ns": _INT, "kind": {"type": "string", "enum": ["attitude", "actuator"]},
+        "t_boot_s": _T_BOOT, "t_send_ns": _HOST_NS, "kind": {"type": "string", "enum": ["attitude", "actuator"]},
         "q_wxyz": _vec(4, "attitude set-point, body FRD -> NED"), "thrust": _NUM,
         "torque": _vec(3, "normalised roll/pitch/yaw torque -1..1"), "mode": _STR,
     }, ["t_boot_s", "t_send_ns", "kind", "thrust"]),
     REFERENCE_TOPIC: _object("ddpi.Reference", {
-        "t_boot_s": _T_BOOT, "p_ned_m": _vec(3), "v_ned_m_s": _vec(3), "a_ned_m_s2": _vec(3),
-        "euler_d_rad": _vec(3), "euler_rate_d_rad_s": _vec(3),
+        "t_boot_s": _T_BOOT, "t_send_ns": _HOST_NS, "p_ned_m": _vec(3), "v_ned_m_s": _vec(3),
+        "a_ned_m_s2": _vec(3), "euler_d_rad": _vec(3), "euler_rate_d_rad_s": _vec(3),
     }, ["t_boot_s"]),
     EXCITATION_TOPIC: _object("ddpi.Excitation", {
         "t_boot_s": _T_BOOT, "loop": {"type": "string", "enum": ["position", "attitude"]},
@@ -73,7 +86,13 @@ DDPI_SCHEMAS: dict[str, dict[str, Any]] = {
     }, ["t_boot_s", "loop", "value"]),
     EVENT_TOPIC: _object("ddpi.Event", {
         "t_boot_s": _T_BOOT, "event": _STR, "stop_reason": {"type": ["string", "null"]},
+        "t_detected_ns": _HOST_NS,
     }, ["t_boot_s", "event"]),
+    TRACKING_ERROR_TOPIC: _object("ddpi.TrackingError", {
+        "t_boot_s": _T_BOOT, "p_err_ned_m": _vec(3, "vehicle - reference position, NED [m]"),
+        "p_err_m": {"type": ["number", "null"], "description": "|p_err_ned_m| [m]"},
+        "att_err_rad": _vec(3, "vehicle - reference roll, pitch, yaw, wrapped to [-pi, pi) [rad]"),
+    }, ["t_boot_s", "p_err_ned_m", "p_err_m"]),
 }
 
 
@@ -91,6 +110,9 @@ def ddpi_schema(topic: str) -> dict[str, Any]:
     return schema
 
 
+_INT64 = ("uint64_t", "int64_t")
+
+
 def mavlink_schema(msg_cls: type) -> dict[str, Any]:
     """JSON Schema of one MAVLink message class (fields in XML order, units in descriptions)."""
     props: dict[str, Any] = {}
@@ -98,7 +120,7 @@ def mavlink_schema(msg_cls: type) -> dict[str, Any]:
         if f.c_type == "char":
             prop: dict[str, Any] = {"type": "string"}
         else:
-            item = _NUM if f.c_type in ("float", "double") else _INT
+            item = _NUM if f.c_type in ("float", "double") else _BIG_INT if f.c_type in _INT64 else _INT
             prop = dict(item) if f.array_length == 0 else {"type": "array", "items": item,
                                                             "maxItems": f.array_length}
         prop["description"] = f"{f.c_type}" + (f" [{f.units}]" if f.units else "")
@@ -128,22 +150,54 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"), default=_default, allow_nan=T
 _encode = _ENCODER.encode
 
 
-def _finite(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
+def _leaves(value: Any, leaf: Callable[[Any], Any]) -> Any:
+    """``value`` with ``leaf`` applied to every scalar (dicts, lists, tuples and numpy values walked)."""
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: _leaves(v, leaf) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
+        return [_leaves(v, leaf) for v in value]
     tolist = getattr(value, "tolist", None)
-    return _finite(tolist()) if tolist is not None else value
+    return _leaves(tolist(), leaf) if tolist is not None else leaf(value)
 
 
-def encode_fields(fields: dict[str, Any]) -> bytes:
-    """Strict-JSON bytes of a field dict (NaN/inf -> null, numpy values converted)."""
+def _finite_leaf(value: Any) -> Any:
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with NaN and infinities as None."""
+    return _leaves(value, _finite_leaf)
+
+
+#: an integer of 16 or more digits (2**53 has 16; shorter ones are safe), not part of a float's text
+_LONG_INT = re.compile(r"(?<![\d.])\d{16,}(?![\d.eE])")
+
+
+def safe_int(value: int) -> int | str:
+    """``value``, or its exact decimal string when a double cannot hold it (beyond +-(2**53 - 1))."""
+    return value if -MAX_SAFE_INT <= value <= MAX_SAFE_INT else str(value)
+
+
+def _safe_int_text(value: int) -> str:
+    """JSON text of an integer: the number, or the quoted decimal string beyond +-(2**53 - 1)."""
+    return "%d" % value if -MAX_SAFE_INT <= value <= MAX_SAFE_INT else '"%d"' % value
+
+
+def _safe_int_leaf(value: Any) -> Any:
+    return safe_int(value) if isinstance(value, int) and not isinstance(value, bool) else value
+
+
+def encode_fields(fields: dict[str, Any], safe_ints: bool = False) -> bytes:
+    """Strict-JSON bytes of a field dict (NaN/inf -> null, numpy values converted, unsafe ints as strings).
+
+    ``safe_ints``: the caller knows every integer is within +-(2**53 - 1) (skips the check).
+    """
     text = _encode(fields)
     if "NaN" in text or "Infinity" in text:
-        text = _encode(_finite(fields))
+        fields = _finite(fields)
+        text = _encode(fields)
+    if not safe_ints and _LONG_INT.search(text):
+        text = _encode(_leaves(fields, _safe_int_leaf))
     return text.encode()
 
 
@@ -160,13 +214,14 @@ def message_encoder(msg_cls: type) -> Callable[[Any, float | None], bytes]:
         return _general_encoder(msg_cls)
     slots, args = [], []
     for f in fields:
-        spec = "%.9g" if f.c_type == "float" else "%r" if f.c_type == "double" else "%d"
+        big = f.c_type in _INT64  # written by safe_int: a number, or the exact string beyond 2**53
+        spec = "%.9g" if f.c_type == "float" else "%r" if f.c_type == "double" else "%s" if big else "%d"
         if f.array_length:
             slots.append(f'"{f.name}":[' + ",".join([spec] * f.array_length) + "]")
-            args.append(f"*m.{f.name}")
+            args.append(f"*map(safe_int, m.{f.name})" if big else f"*m.{f.name}")
         else:
             slots.append(f'"{f.name}":{spec}')
-            args.append(f"m.{f.name}")
+            args.append(f"safe_int(m.{f.name})" if big else f"m.{f.name}")
     template = "{" + ",".join(slots) + ',"t_boot_s":%s}'
     general = _general_encoder(msg_cls)
     source = (f"def encode(m, t_boot_s):\n"
@@ -174,7 +229,7 @@ def message_encoder(msg_cls: type) -> Callable[[Any, float | None], bytes]:
               f"    if 'nan' in text or 'inf' in text:\n"
               f"        return general(m, t_boot_s)\n"
               f"    return text.encode()\n")
-    namespace: dict[str, Any] = {"TEMPLATE": template, "general": general}
+    namespace: dict[str, Any] = {"TEMPLATE": template, "general": general, "safe_int": _safe_int_text}
     try:
         exec(source, namespace)  # noqa: S102 - code generated from the dialect's own field names
     except SyntaxError:

@@ -62,5 +62,7 @@ def _same(value, logged, name):
             assert logged == pytest.approx(value, rel=1e-7), name
     elif isinstance(value, (bytes, bytearray)):
         assert logged == value.decode("utf-8", errors="backslashreplace"), name
+    elif isinstance(value, int) and abs(value) > 2**53 - 1:  # beyond a double's exact integers: the string
+        assert logged == str(value), name
     else:
         assert logged == value, name
