@@ -4,6 +4,10 @@ Chunks are closed by size *and* by time: at least every ``flush_interval_s`` of 
 (default 0.5 s) the open chunk is written and flushed to the operating system, so a process
 killed with SIGKILL loses at most about that much data; every completed chunk stays readable
 (:func:`ddpi_mav.flightlog.reader.read_flight_log` recovers truncated files).
+
+Next to the raw topics every writer logs the Foxglove-native ones (``/foxglove/*``: vehicle
+pose and transform tree, reference, set-point attitude, location, log; see
+:mod:`ddpi_mav.flightlog.mirror` and docs/foxglove.md) unless made with ``foxglove=False``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from mcap.writer import CompressionType, Writer
 from ddpi_mav import __version__
 from ddpi_mav.errors import DdpiError
 from ddpi_mav.flightlog import schema as sc
+from ddpi_mav.flightlog.mirror import MAVLINK_NAMES, FoxgloveMirror, Output
 from ddpi_mav.link.codec import boot_time_getter
 from ddpi_mav.samples import SetpointSample
 
@@ -48,16 +53,19 @@ class FlightLogWriter:
         :meth:`flush_if_due` call.
     compression : str
         ``"zstd"`` (default), ``"lz4"`` or ``"none"``.
+    foxglove : bool
+        Also log the Foxglove-native topics (default True).
     """
 
     def __init__(self, path: str | Path, metadata: dict[str, Any] | None = None, *, chunk_size: int = 512 * 1024,
-                 flush_interval_s: float = 0.5, compression: str = "zstd") -> None:
+                 flush_interval_s: float = 0.5, compression: str = "zstd", foxglove: bool = True) -> None:
         self.path = Path(path)
+        self.mirror = FoxgloveMirror() if foxglove else None
         self.flush_interval_s = float(flush_interval_s)
         self.counts: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._topic_of: dict[int, str] = {}
-        self._mavlink: dict[type, tuple[int, Any, Any]] = {}
+        self._mavlink: dict[type, tuple[int, Any, Any, bool]] = {}
         self._lock = threading.RLock()
         self._closed = False
         try:
@@ -90,7 +98,7 @@ class FlightLogWriter:
         entry = self._mavlink.get(cls)
         if entry is None:
             entry = self._register_mavlink(cls)
-        channel, boot_of, encode = entry
+        channel, boot_of, encode, mirrored = entry
         own = boot_of(msg)
         if own is not None:
             t_boot_s = own
@@ -99,6 +107,8 @@ class FlightLogWriter:
         data = encode(msg, t_boot_s)
         publish = round(t_boot_s * 1e9) if t_boot_s is not None else 0
         self._add(channel, t_recv_ns, publish, data)
+        if mirrored:
+            self._write_derived(self.mirror.mavlink(cls.msgname, msg, t_recv_ns, t_boot_s))
 
     def write(self, topic: str, fields: dict[str, Any], log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Log a field dict on any topic (``/ddpi/*``); ``publish_time`` defaults to ``t_boot_s`` in ns."""
@@ -110,6 +120,8 @@ class FlightLogWriter:
             finite = isinstance(t_boot, (int, float)) and math.isfinite(t_boot)
             publish_time_ns = round(t_boot * 1e9) if finite else 0
         self._add(channel, int(log_time_ns), int(publish_time_ns), sc.encode_fields(fields))
+        if self.mirror is not None:
+            self._write_derived(self.mirror.fields(topic, fields, int(log_time_ns)))
 
     def write_setpoint(self, sample: SetpointSample, mode: str | None = None) -> None:
         """Log a set-point exactly as sent on ``/ddpi/setpoint`` (log time = its send time)."""
@@ -174,10 +186,15 @@ class FlightLogWriter:
             self._guard(self._flush_now)
 
     def close(self) -> None:
-        """Write the summary and close the file (idempotent)."""
+        """Write the complete paths, the summary, and close the file (idempotent)."""
         with self._lock:
             if self._closed:
                 return
+            if self.mirror is not None:
+                try:
+                    self._write_derived(self.mirror.finish())
+                except LogWriteError:
+                    pass  # the same failure is raised by finishing the file below
             self._closed = True
             try:
                 self._guard(self._writer.finish)
@@ -207,11 +224,20 @@ class FlightLogWriter:
         self._writer.flush()
         self._last_flush = time.monotonic()
 
-    def _register_mavlink(self, cls: type) -> tuple[int, Any, Any]:
+    def _register_mavlink(self, cls: type) -> tuple[int, Any, Any, bool]:
         channel = self._register(sc.vehicle_topic(cls.msgname), sc.mavlink_schema(cls))
-        entry = (channel, boot_time_getter(cls), sc.message_encoder(cls))
+        mirrored = self.mirror is not None and cls.msgname in MAVLINK_NAMES
+        entry = (channel, boot_time_getter(cls), sc.message_encoder(cls), mirrored)
         self._mavlink[cls] = entry
         return entry
+
+    def _write_derived(self, outputs: list[Output]) -> None:
+        """Log the mirror's messages (topics registered with the schema that comes with them; small ints only)."""
+        for topic, schema, message, log_time_ns, publish_time_ns in outputs:
+            channel = self._channels.get(topic)
+            if channel is None:
+                channel = self._register(topic, schema)
+            self._add(channel, log_time_ns, publish_time_ns, sc.encode_fields(message, safe_ints=True))
 
     def _register(self, topic: str, schema: dict[str, Any]) -> int:
         with self._lock:

@@ -112,7 +112,7 @@ def test_truncated_file_recovers_complete_chunks(tmp_path, fraction):
 
 def test_partial_last_chunk_is_salvaged(tmp_path):
     path = tmp_path / "f.mcap"
-    _write(path, n=3000, chunk_size=1 << 30, compression="none")  # one big chunk
+    _write(path, n=3000, chunk_size=1 << 30, compression="none", flush_interval_s=1e9)  # one big chunk
     data = path.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])
