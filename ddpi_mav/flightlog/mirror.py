@@ -2,7 +2,7 @@
 
 The :class:`~ddpi_mav.flightlog.writer.FlightLogWriter` hands it every MAVLink message and
 every ``/ddpi/*`` field dict it logs; it returns the messages to log next to them (the raw
-topics stay as they are). Rates are capped on vehicle time (``rate_hz``, default 50 Hz, the
+topics stay as they are). Rates are capped on vehicle time (``rate_hz``, default 25 Hz, the
 location at ``fix_rate_hz``); paths keep a point every ``path_step_s`` and are re-published
 every ``path_period_s`` and when the log closes. Topics (docs/foxglove.md):
 
@@ -45,6 +45,11 @@ _QUIET_STOPS = ("DURATION_ELAPSED",)
 
 def _ns(t_s: float | None) -> int:
     return round(t_s * 1e9) if t_s is not None and math.isfinite(t_s) else 0
+
+
+def _finite(*vectors: Sequence[float] | None) -> bool:
+    """True when every vector is given and all its components are finite (Foxglove wants numbers)."""
+    return all(v is not None and all(x is not None and math.isfinite(x) for x in v) for v in vectors)
 
 
 def _q_of_euler(euler: Sequence[float]) -> tuple[float, ...]:
@@ -90,7 +95,7 @@ class _Path:
 class FoxgloveMirror:
     """Derive Foxglove messages from logged MAVLink messages and ``/ddpi/*`` fields (see module doc)."""
 
-    def __init__(self, rate_hz: float = 50.0, fix_rate_hz: float = 10.0, path_step_s: float = 0.1,
+    def __init__(self, rate_hz: float = 25.0, fix_rate_hz: float = 10.0, path_step_s: float = 0.1,
                  path_period_s: float = 1.0, path_max_points: int = 1000) -> None:
         self.period_s, self.fix_period_s = 1.0 / rate_hz, 1.0 / fix_rate_hz
         self.paths = {k: _Path(k, path_step_s, path_period_s, path_max_points) for k in (PATH_TOPIC,
@@ -161,7 +166,7 @@ class FoxgloveMirror:
 
     def _vehicle(self, t_ns: int, t_s: float | None) -> list[Output]:
         q = self.attitude_q()
-        if q is None or not self._due(POSE_TOPIC, t_s, self.period_s):
+        if not _finite(q, self.p_ned) or not self._due(POSE_TOPIC, t_s, self.period_s):
             return []
         p, publish = self.p_ned, _ns(t_s)
         out: list[Output] = [
@@ -203,12 +208,13 @@ class FoxgloveMirror:
 
     # -- the companion -------------------------------------------------------------------------
     def _reference(self, f: dict[str, Any], t_ns: int) -> list[Output]:
-        p, t_s = f.get("p_ned_m"), f.get("t_boot_s")
-        if p is None or t_s is None:
+        p, t_s, euler_d = f.get("p_ned_m"), f.get("t_boot_s"), f.get("euler_d_rad")
+        if t_s is None or not _finite(p):
             return []
-        euler_d = f.get("euler_d_rad")
+        if euler_d is not None and not _finite(euler_d):
+            euler_d = None
         yaw = f.get("yaw_d_rad", euler_d[2] if euler_d is not None else None)
-        q_ref = _q_of_euler((0.0, 0.0, yaw)) if yaw is not None else _IDENTITY
+        q_ref = _q_of_euler((0.0, 0.0, yaw)) if _finite((yaw,)) else _IDENTITY
         out: list[Output] = []
         if self._due(REFERENCE_POSE_TOPIC, t_s, self.period_s):
             out.append((REFERENCE_POSE_TOPIC, fx.SCHEMAS["foxglove.PoseInFrame"], fx.pose_in_frame(t_ns, p, q_ref),
@@ -220,7 +226,7 @@ class FoxgloveMirror:
         return out + ([path] if path is not None else [])
 
     def _setpoint(self, q: Sequence[float], t_s: float | None, t_ns: int, due: bool = False) -> list[Output]:
-        if self.p_ned is None or not (due or self._due(SETPOINT_ATTITUDE_TOPIC, t_s, self.period_s)):
+        if not _finite(self.p_ned, q) or not (due or self._due(SETPOINT_ATTITUDE_TOPIC, t_s, self.period_s)):
             return []
         return [(SETPOINT_ATTITUDE_TOPIC, fx.SCHEMAS["foxglove.PoseInFrame"], fx.pose_in_frame(t_ns, self.p_ned, q),
                  t_ns, _ns(t_s))]
@@ -228,7 +234,7 @@ class FoxgloveMirror:
     def _error(self, p_ref: Sequence[float], euler_d: Sequence[float] | None, t_s: float,
                t_ns: int) -> list[Output]:
         """Position error (vehicle - reference, NED m) and attitude error (rad, wrapped) at the latest state."""
-        if self.p_ned is None:
+        if not _finite(self.p_ned):
             return []
         e_p = [float(a - b) for a, b in zip(self.p_ned, p_ref)]
         fields: dict[str, Any] = {"t_boot_s": t_s, "p_err_ned_m": e_p, "p_err_m": math.sqrt(sum(e * e for e in e_p))}

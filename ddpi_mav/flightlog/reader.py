@@ -180,7 +180,7 @@ def _columns(rows: list[dict[str, Any]], properties: dict[str, Any]) -> dict[str
         values = [row.get(k) for row in rows]
         if k in properties and not any(k in row for row in rows):
             out[k] = _empty_column(properties[k], len(rows))
-        elif any(isinstance(v, str) for v in values) and _exact_int_field(k, properties.get(k)):
+        elif _exact_int_field(k, properties.get(k)) and any(type(v) is str for v in values):
             out[k] = _exact_int_column(values)
         else:
             out[k] = _column(values)

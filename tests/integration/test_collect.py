@@ -18,6 +18,7 @@ from ddpi_mav.commands import collect as collect_cmd
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.link.px4_modes import decode_custom_mode
 from test_fly_support import StubProcess, free_udp_port, observe_vehicle, run_cli, tracking_error_from_log
+from tests.unit.flightlog.foxglove_check import check_flight_log
 
 DURATION_S = 20.0
 
@@ -115,3 +116,12 @@ def test_event_log_ends_with_the_stop_reason_and_vehicle_holds(collected):
     # columns: t, n, e, d, vn, ve, vd. Not falling: never moving down, ends where it stopped climbing.
     assert s[:, 6].max() < 0.2
     assert abs(s[-1, 6]) < 0.1 and abs(s[-1, 3] - s[0, 3]) < 0.5 and s[-1, 3] < -5.0
+
+
+def test_foxglove_topics_are_valid_and_show_the_vehicle_on_the_reference(collected):
+    """Every foxglove.* message valid by Foxglove's published schemas; in 3D the vehicle flies the reference."""
+    inner, out, _, _ = collected
+    if inner != "autopilot":
+        pytest.skip("one collect log is enough here: test_demo checks a torque-mode log")
+    _, rms, lowest = check_flight_log(out)
+    assert rms < 0.3 and lowest > 2.0

@@ -23,6 +23,7 @@ from matplotlib.image import imread
 from scipy.linalg import solve_continuous_are
 
 from ddpi_mav.flightlog import read_flight_log
+from tests.unit.flightlog.foxglove_check import check_flight_log
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -149,3 +150,11 @@ def test_report_on_a_demo_log_alone_has_the_tracking_figures(demo, tmp_path):
                                                                          "trajectory_3d.png"]
     metrics = json.loads((tmp_path / "rep" / "metrics.json").read_text())
     assert metrics["flight"]["position_m"]["rms_norm"] == pytest.approx(_rms_after(out / "fly_pd_torque.mcap"), rel=1e-3)
+
+
+@pytest.mark.timeout(200)  # may be the first to need the demo fixture
+def test_a_demo_log_has_valid_foxglove_topics(demo):
+    """The learned-law torque flight: every foxglove.* message valid; in 3D the vehicle flies the reference."""
+    out = demo[0]
+    _, rms, lowest = check_flight_log(out / "fly_learned_torque.mcap")
+    assert rms < 0.3 and lowest > 1.0

@@ -23,6 +23,8 @@ from ddpi_mav.frames import rotation_from_quat
 
 DATA_DIR = Path(__file__).resolve().parents[2] / "data" / "foxglove"
 FRAMES = {"world", "ned", "base_link_frd", "base_link"}
+#: schema name -> [(topic, log_time_ns, message), ...]
+Messages = dict[str, list[tuple[str, int, dict[str, Any]]]]
 
 
 def published_schema(name: str) -> dict[str, Any]:
@@ -43,13 +45,15 @@ def strict(schema: Any) -> Any:
     return out
 
 
-def foxglove_messages(path: Path) -> dict[str, list[tuple[str, int, dict[str, Any]]]]:
+def foxglove_messages(path: Path) -> Messages:
     """``{schema name: [(topic, log_time_ns, message), ...]}`` of every ``foxglove.*`` channel."""
-    out: dict[str, list[tuple[str, int, dict[str, Any]]]] = defaultdict(list)
+    out: Messages = defaultdict(list)
     with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
-            if schema is None or not schema.name.startswith("foxglove."):
-                continue
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        names = {i: s.name for i, s in summary.schemas.items()}
+        topics = [c.topic for c in summary.channels.values() if names.get(c.schema_id, "").startswith("foxglove.")]
+        for schema, channel, message in reader.iter_messages(topics=topics) if topics else ():
             assert schema.encoding == "jsonschema" and channel.message_encoding == "json", channel.topic
             out[schema.name].append((channel.topic, message.log_time, json.loads(message.data)))
     return out
@@ -70,8 +74,13 @@ def _quats(message: Any) -> list[dict[str, float]]:
 
 def check_foxglove_log(path: Path) -> dict[str, int]:
     """Validate every ``foxglove.*`` message of ``path``; the message count per schema name."""
+    return check_foxglove_messages(foxglove_messages(path))
+
+
+def check_foxglove_messages(msgs: Messages) -> dict[str, int]:
+    """Validate every message of :func:`foxglove_messages`; the message count per schema name."""
     counts = {}
-    for name, messages in foxglove_messages(path).items():
+    for name, messages in msgs.items():
         validator = Draft202012Validator(strict(published_schema(name)))
         for topic, log_time, message in messages:
             errors = [e.message for e in validator.iter_errors(message)]
@@ -101,3 +110,36 @@ def in_world(transforms: list[dict[str, Any]], child: str, point: Any = (0.0, 0.
         p = _matrix(t["rotation"]) @ p + np.array([tr["x"], tr["y"], tr["z"]])
         frame = t["parent_frame_id"]
     return p
+
+
+def as_seen_in_3d(msgs: Messages, last_s: float = 10.0) -> tuple[float, float]:
+    """What the 3D view shows over the reference's last ``last_s`` (host time), from the foxglove topics alone.
+
+    Returns the RMS distance (m) between the vehicle (``base_link`` in ``world``, by the
+    transform tree) and the reference pose (``ned``, put in ``world`` by the same tree), and
+    the vehicle's lowest height above the world origin (m, world z up).
+    """
+    tfs = msgs["foxglove.FrameTransforms"]
+    t_tf = np.array([t for _, t, _ in tfs], dtype=float)
+    vehicle = np.array([in_world(m["transforms"], "base_link") for _, _, m in tfs])
+    refs = [(t, m) for topic, t, m in msgs["foxglove.PoseInFrame"] if topic == "/foxglove/reference/pose"]
+    t_ref = np.array([t for t, _ in refs], dtype=float)
+    keep = t_ref >= t_ref[-1] - last_s * 1e9
+    tree = tfs[-1][2]["transforms"]  # world -> ned is fixed
+    ref = np.array([in_world(tree, "ned", [m["pose"]["position"][k] for k in "xyz"])
+                    for (_, m), k in zip(refs, keep) if k])
+    at = np.stack([np.interp(t_ref[keep], t_tf, vehicle[:, i]) for i in range(3)], axis=1)
+    rms = float(np.sqrt(np.mean(np.sum((at - ref) ** 2, axis=1))))
+    return rms, float(at[:, 2].min())
+
+
+def check_flight_log(path: Path) -> tuple[dict[str, int], float, float]:
+    """A flight's log: every foxglove.* message valid, all five schemas present; with :func:`as_seen_in_3d`."""
+    msgs = foxglove_messages(path)
+    counts = check_foxglove_messages(msgs)
+    assert set(counts) == {"foxglove.PoseInFrame", "foxglove.PosesInFrame", "foxglove.FrameTransforms",
+                           "foxglove.LocationFix", "foxglove.Log"}, counts
+    rms, lowest = as_seen_in_3d(msgs)
+    print(f"\nfoxglove messages {counts}; in 3D, last 10 s: vehicle {rms:.3f} m RMS from the reference, "
+          f"lowest {lowest:.2f} m up")
+    return counts, rms, lowest

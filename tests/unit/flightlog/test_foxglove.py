@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -55,6 +57,8 @@ def _flight_messages():
     for i in range(200):
         t_ms, yaw = 1000 + 10 * i, 0.01 * i
         frames.append(ap.encode(ap.mav.attitude_encode(t_ms, 0.02, -0.01, yaw, 0.0, 0.0, 0.1)))
+        if i == 100:  # an estimator without a position: nothing for Foxglove (it wants numbers)
+            frames.append(ap.encode(ap.mav.local_position_ned_encode(t_ms, math.nan, 0.0, -2.5, 0, 0, 0)))
         frames.append(ap.encode(ap.mav.local_position_ned_encode(t_ms, 0.01 * i, 0.0, -2.5, 1.0, 0.0, 0.0)))
         if i % 5 == 0:
             frames.append(ap.encode(ap.mav.global_position_int_encode(t_ms, 473977420, 85455940, 490000 + 2500,
@@ -96,10 +100,10 @@ def test_every_foxglove_message_of_a_log_is_valid(tmp_path, inner):
     assert topics == {"/foxglove/tf", "/foxglove/pose", "/foxglove/path", "/foxglove/reference/pose",
                       "/foxglove/reference/path", "/foxglove/setpoint/attitude", "/foxglove/location",
                       "/foxglove/log"}
-    # 200 positions over 2 s of vehicle time at the 50 Hz cap
-    assert counts["foxglove.FrameTransforms"] == 100
+    # 200 positions over 2 s of vehicle time at the 25 Hz cap
+    assert counts["foxglove.FrameTransforms"] == 50
     last_tf = msgs["foxglove.FrameTransforms"][-1][2]["transforms"]
-    np.testing.assert_allclose(in_world(last_tf, "base_link"), [0.0, 1.98, 2.5], atol=1e-6)  # every other one: north 1.98 m, 2.5 m up
+    np.testing.assert_allclose(in_world(last_tf, "base_link"), [0.0, 1.96, 2.5], atol=1e-6)  # every 4th: north 1.96 m, 2.5 m up
     fix = msgs["foxglove.LocationFix"][0][2]
     assert (fix["latitude"], fix["longitude"], fix["altitude"]) == pytest.approx((47.397742, 8.545594, 492.5))
     logs = [m for _, _, m in msgs["foxglove.Log"]]
@@ -144,3 +148,27 @@ def test_paths_stay_small_on_long_flights():
     final = len(mirror.finish()[0][2]["poses"])
     assert final <= 1000 and sent < 20 * 1000
     print(f"\n20 min: {final} path points kept, {sent} sent in all")
+
+
+def _panel_ids(node):
+    return [node] if isinstance(node, str) else [i for k in ("first", "second") for i in _panel_ids(node[k])]
+
+
+def test_layout_panels_show_topics_and_fields_a_log_has(tmp_path):
+    """docs/foxglove_layout.json: 3D, map, two plots and the log, each on topics (and fields) a log carries."""
+    layout = json.loads((Path(__file__).resolve().parents[3] / "docs" / "foxglove_layout.json").read_text())
+    ids = _panel_ids(layout["layout"])
+    assert sorted(ids) == sorted(layout["configById"])
+    assert sorted(i.split("!")[0] for i in ids) == ["3D", "Map", "Plot", "Plot", "RosOut"]
+    path = tmp_path / "f.mcap"
+    _write_flight(path)
+    log = read_flight_log(path)
+    used = set()
+    for pid, config in layout["configById"].items():
+        used |= set(config.get("topics", {})) | {config.get("followTopic"), config.get("topicToRender")}
+        for p in config.get("paths", []):
+            topic, field = re.fullmatch(r"(/[\w/]+)\.(\w+)(?:\[\d\])?", p["value"]).groups()
+            assert field in log.topic(topic), p["value"]
+    assert used - {None} <= set(log.topics)
+    frames = {k.removeprefix("frame:") for k in layout["configById"]["3D!ddpi3d"]["transforms"]}
+    assert frames == {"world", "ned", "base_link_frd", "base_link"}
