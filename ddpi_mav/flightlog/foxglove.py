@@ -108,14 +108,21 @@ def ftime(t_ns: int) -> dict[str, int]:
     return {"sec": sec, "nsec": nsec}
 
 
+#: decimals kept for display (1 um, 1e-7 of a unit quaternion): short JSON that compresses well
+POSITION_DECIMALS, QUATERNION_DECIMALS = 6, 7
+
+
 def vec3(p: Sequence[float]) -> dict[str, float]:
-    """Foxglove Vector3 of ``p`` (m)."""
-    return {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
+    """Foxglove Vector3 of ``p`` (m, to the micrometre)."""
+    n = POSITION_DECIMALS
+    return {"x": round(float(p[0]), n), "y": round(float(p[1]), n), "z": round(float(p[2]), n)}
 
 
 def quat(q_wxyz: Sequence[float]) -> dict[str, float]:
-    """Foxglove Quaternion {x, y, z, w} of a scalar-first quaternion [w, x, y, z]."""
-    return {"x": float(q_wxyz[1]), "y": float(q_wxyz[2]), "z": float(q_wxyz[3]), "w": float(q_wxyz[0])}
+    """Foxglove Quaternion {x, y, z, w} of a scalar-first quaternion [w, x, y, z] (to 1e-7)."""
+    n = QUATERNION_DECIMALS
+    return {"x": round(float(q_wxyz[1]), n), "y": round(float(q_wxyz[2]), n), "z": round(float(q_wxyz[3]), n),
+            "w": round(float(q_wxyz[0]), n)}
 
 
 def pose(p: Sequence[float], q_wxyz: Sequence[float]) -> dict[str, Any]:
@@ -156,9 +163,9 @@ def frame_transforms(t_ns: int, p_ned_m: Sequence[float], q_wxyz: Sequence[float
 
 def location_fix(t_ns: int, lat_deg: float, lon_deg: float, alt_m: float,
                  frame_id: str = BODY_FLU_FRAME) -> dict[str, Any]:
-    """``foxglove.LocationFix`` (WGS84 degrees, altitude AMSL in m; covariance unknown)."""
-    return {"frame_id": frame_id, "timestamp": ftime(t_ns), "latitude": float(lat_deg),
-            "longitude": float(lon_deg), "altitude": float(alt_m), "position_covariance": [0.0] * 9,
+    """``foxglove.LocationFix`` (WGS84 degrees to 1e-7 and altitude AMSL in m to the mm, as MAVLink's; covariance unknown)."""
+    return {"frame_id": frame_id, "timestamp": ftime(t_ns), "latitude": round(float(lat_deg), 7),
+            "longitude": round(float(lon_deg), 7), "altitude": round(float(alt_m), 3), "position_covariance": [0.0] * 9,
             "position_covariance_type": 0}
 
 
