@@ -23,6 +23,7 @@ from ddpi_mav.flightlog import foxglove as fx
 from ddpi_mav.flightlog import schema as sc
 from ddpi_mav.frames import euler_from_quat, quat_from_euler, wrap_pi
 from ddpi_mav.link.px4_modes import decode_custom_mode
+from ddpi_mav.link.statustext import StatusTextJoiner
 
 TF_TOPIC = "/foxglove/tf"
 POSE_TOPIC = "/foxglove/pose"
@@ -106,7 +107,7 @@ class FoxgloveMirror:
         self._q_messages = False
         self._setpoint_q = False
         self._due_at: dict[str, float] = {}
-        self._text: dict[int, list[str]] = {}
+        self._text = StatusTextJoiner()
         self._mode: tuple[str, bool] | None = None
 
     # -- inputs --------------------------------------------------------------------------------
@@ -185,14 +186,10 @@ class FoxgloveMirror:
         return [(LOCATION_TOPIC, fx.SCHEMAS["foxglove.LocationFix"], fix, t_ns, _ns(t_s))]
 
     def _statustext(self, msg: Any, t_ns: int, t_s: float | None) -> list[Output]:
-        """One Log per status text; MAVLink 2 chunks (``id`` != 0) joined until a short chunk ends it."""
-        text, chunk_id = str(msg.text), int(getattr(msg, "id", 0) or 0)
-        if chunk_id:
-            parts = self._text.setdefault(chunk_id, [])
-            parts.append(text)
-            if len(text.encode()) >= 50 and len(parts) < 64:
-                return []
-            text = "".join(self._text.pop(chunk_id))
+        """One Log per status text (MAVLink 2 chunks joined first)."""
+        text = self._text.feed(msg)
+        if text is None:
+            return []
         return [self._log(t_ns, t_s, fx.severity_level(int(msg.severity)), text, "vehicle")]
 
     def _heartbeat(self, msg: Any, t_ns: int, t_s: float | None) -> list[Output]:

@@ -28,6 +28,7 @@ from ddpi_mav.link.command import CommandSender
 from ddpi_mav.link.gate import CANDIDATE, DROP, Gate
 from ddpi_mav.link.housekeeping import VehicleHousekeeping, own_ids
 from ddpi_mav.link.udp import UdpLink
+from ddpi_mav.link.statustext import StatusTextJoiner
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
@@ -98,6 +99,7 @@ class Vehicle(VehicleActions, VehicleHousekeeping):
         self.position: PositionSample | None = None
         self.heartbeat: HeartbeatSample | None = None
         self.last_statustext = ""
+        self._statustext = StatusTextJoiner()
         self.link_lost = False
         self.listener_errors: list[BaseException] = []
         self._link: UdpLink | None = None
@@ -348,4 +350,6 @@ class Vehicle(VehicleActions, VehicleHousekeeping):
 
     def _on_statustext(self, msg: Any, src: tuple[int, int], _t_recv_ns: int) -> None:
         if src[0] == self.sysid:
-            self.last_statustext = str(msg.text)
+            text = self._statustext.feed(msg, src)
+            if text is not None:
+                self.last_statustext = text
