@@ -34,6 +34,7 @@ class TelemetryLogger:
         self.written = 0
         self.ignored = 0
         self.held_dropped = 0
+        self.first_recv_ns: int | None = None  # host time of the first message logged (held ones included)
         self._held: list[tuple[Any, int]] = []
         self._boot_of: dict[type, Any] = {}
         self._last_estimate: dict[type, float] = {}
@@ -94,6 +95,8 @@ class TelemetryLogger:
                 self._last_estimate[cls] = t_boot
         self.log.write_mavlink(msg, t_recv_ns, t_boot)
         self.written += 1
+        if self.first_recv_ns is None:
+            self.first_recv_ns = t_recv_ns
 
     # -- periodic work ---------------------------------------------------------------------------
     def write_link_stats(self) -> None:

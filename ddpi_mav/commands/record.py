@@ -97,7 +97,7 @@ async def _record(args: argparse.Namespace) -> str:
             task.cancel()
         await logger.stop()
         log.write_event(vehicle.vehicle_time_s(), "record_stop", stop_reason=reason["value"])
-        return _summary(log, vehicle, time.monotonic() - t_heard)
+        return _summary(log, vehicle, _recorded_s(logger, time.monotonic() - t_heard))
     except NoHeartbeatError:
         log.close()
         args.output.unlink(missing_ok=True)  # nothing was recorded
@@ -136,6 +136,14 @@ async def _request(vehicle: Vehicle, name: str, hz: float) -> None:
         return
     if result != 0:
         print(f"warning: SET_MESSAGE_INTERVAL {name}={hz:g} Hz refused (MAV_RESULT {result})", file=sys.stderr)
+
+
+def _recorded_s(logger: TelemetryLogger, since_heard_s: float) -> float:
+    """Seconds the counts cover: since the first message logged (messages held before the first heartbeat
+    included), not since the heartbeat, which comes up to a heartbeat period later."""
+    if logger.first_recv_ns is None:
+        return since_heard_s
+    return max(since_heard_s, (time.time_ns() - logger.first_recv_ns) / 1e9)
 
 
 def _summary(log: FlightLogWriter, vehicle: Vehicle, elapsed_s: float) -> str:

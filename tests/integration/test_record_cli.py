@@ -84,6 +84,33 @@ def test_records_everything_sent_then_sigint_finishes_cleanly(tmp_path):
     assert json.loads(log.metadata["ddpi"]["vehicle"]) == {"sysid": 1, "compid": 1}
 
 
+class LateHeartbeatAutopilot(FakeAutopilot):
+    """Streams telemetry at once but sends its first heartbeat only ``delay_s`` later (a vehicle heard mid-way
+    through its 1 Hz heartbeat period, exaggerated)."""
+
+    delay_s = 1.0
+
+    def _send_heartbeat(self) -> None:
+        if time.monotonic() - self._t0 >= self.delay_s:
+            super()._send_heartbeat()
+
+
+def test_summary_rates_cover_the_messages_held_before_the_first_heartbeat(tmp_path):
+    port, out = _free_port(), tmp_path / "late.mcap"
+    proc = _start_recorder(port, out)
+    with LateHeartbeatAutopilot(PeerConfig(gcs=("127.0.0.1", port))) as peer:
+        time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)  # at once: the summary's time span ends within ~0.1 s of the last message
+    stdout, stderr = proc.communicate(timeout=20)
+    assert proc.returncode == 0, stderr
+    rates = {line.split()[0]: float(line.split()[2]) for line in stdout.splitlines() if line.startswith("/vehicle/")}
+    log = read_flight_log(out)
+    assert len(log.topic("/vehicle/attitude")) == peer.sent["ATTITUDE"]  # the held messages are logged ...
+    print(f"\nATTITUDE sent at {peer.config.rates_hz['ATTITUDE']:g} Hz, summary says {rates['/vehicle/attitude']} Hz")
+    assert rates["/vehicle/attitude"] == pytest.approx(50.0, rel=0.06)  # ... and the rate counts their time too
+    assert rates["/vehicle/local_position"] == pytest.approx(30.0, rel=0.06)
+
+
 def test_faulty_sender_keeps_recording(tmp_path):
     port, out = _free_port(), tmp_path / "faulty.mcap"
     proc = _start_recorder(port, out, "--duration-s", "2")
