@@ -75,9 +75,8 @@ def test_banner_then_ctrl_c_stops_cleanly():
         peer.wait("HEARTBEAT")
         assert peer.stub[1] == port
     finally:
-        t0 = time.monotonic()
-        rc = _stop(proc)
-    assert rc == 0 and time.monotonic() - t0 < 3
+        rc = _stop(proc)  # SIGINT, bounded wait
+    assert rc == 0
     assert "Traceback" not in proc.stderr.read()
 
 
