@@ -55,8 +55,10 @@ class HeartbeatSample:
 class SetpointSample:
     """A set-point exactly as sent (after saturation).
 
-    ``kind`` is ``"attitude"`` (SET_ATTITUDE_TARGET: ``q_wxyz`` and collective ``thrust`` 0..1)
-    or ``"actuator"`` (SET_ACTUATOR_CONTROL_TARGET: normalised ``torque`` -1..1 and ``thrust``).
+    ``kind`` is ``"attitude"`` (SET_ATTITUDE_TARGET: ``q_wxyz`` and collective ``thrust`` 0..1),
+    ``"actuator"`` (SET_ACTUATOR_CONTROL_TARGET: normalised ``torque`` -1..1 and ``thrust``) or
+    ``"position"`` (SET_POSITION_TARGET_LOCAL_NED, frame LOCAL_NED: ``p_ned_m``, ``v_ned_m_s``,
+    ``a_ned_m_s2`` and ``yaw_rad``, each None when ignored; ``thrust`` NaN, the autopilot decides it).
     ``t_boot_s`` is the vehicle time the sender meant it for (its clock estimate at send time).
     """
 
@@ -66,7 +68,15 @@ class SetpointSample:
     q_wxyz: Quat | None
     thrust: float
     torque: Vec3 | None = None
+    p_ned_m: Vec3 | None = None
+    v_ned_m_s: Vec3 | None = None
+    a_ned_m_s2: Vec3 | None = None
+    yaw_rad: float | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("attitude", "actuator"):
-            raise DataError(f"SetpointSample.kind must be 'attitude' or 'actuator', got {self.kind!r}")
+        if self.kind not in SETPOINT_KINDS:
+            raise DataError(f"SetpointSample.kind must be one of {', '.join(SETPOINT_KINDS)}, got {self.kind!r}")
+
+
+#: the ``kind`` values of :class:`SetpointSample` (and of ``/ddpi/setpoint``)
+SETPOINT_KINDS = ("attitude", "actuator", "position")

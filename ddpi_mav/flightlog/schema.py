@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ddpi_mav.link.codec import message_fields
+from ddpi_mav.samples import SETPOINT_KINDS
 
 MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
@@ -59,9 +60,13 @@ def _object(title: str, properties: dict[str, Any], required: list[str]) -> dict
 
 DDPI_SCHEMAS: dict[str, dict[str, Any]] = {
     SETPOINT_TOPIC: _object("ddpi.Setpoint", {
-        "t_boot_s": _T_BOOT, "t_send_ns": _INT, "kind": {"type": "string", "enum": ["attitude", "actuator"]},
+        "t_boot_s": _T_BOOT, "t_send_ns": _INT, "kind": {"type": "string", "enum": list(SETPOINT_KINDS)},
         "q_wxyz": _vec(4, "attitude set-point, body FRD -> NED"), "thrust": _NUM,
         "torque": _vec(3, "normalised roll/pitch/yaw torque -1..1"), "mode": _STR,
+        "p_ned_m": _vec(3, "position set-point, LOCAL_NED [m] (kind position; absent: ignored)"),
+        "v_ned_m_s": _vec(3, "velocity set-point, NED [m/s] (kind position; absent: ignored)"),
+        "a_ned_m_s2": _vec(3, "acceleration set-point, NED [m/s^2] (kind position; absent: ignored)"),
+        "yaw_rad": {"type": ["number", "null"], "description": "yaw set-point [rad] (kind position)"},
     }, ["t_boot_s", "t_send_ns", "kind", "thrust"]),
     REFERENCE_TOPIC: _object("ddpi.Reference", {
         "t_boot_s": _T_BOOT, "p_ned_m": _vec(3), "v_ned_m_s": _vec(3), "a_ned_m_s2": _vec(3),

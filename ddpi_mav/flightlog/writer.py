@@ -119,6 +119,12 @@ class FlightLogWriter:
             fields["q_wxyz"] = list(sample.q_wxyz)
         if sample.torque is not None:
             fields["torque"] = list(sample.torque)
+        for name in ("p_ned_m", "v_ned_m_s", "a_ned_m_s2"):
+            value = getattr(sample, name)
+            if value is not None:
+                fields[name] = list(value)
+        if sample.yaw_rad is not None:
+            fields["yaw_rad"] = sample.yaw_rad
         if mode is not None:
             fields["mode"] = mode
         self.write(sc.SETPOINT_TOPIC, fields, sample.t_send_ns)

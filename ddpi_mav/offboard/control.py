@@ -9,6 +9,7 @@ difference over consecutive steps, on vehicle time).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,6 +20,7 @@ from ddpi_mav.offboard.safety import Limits, clip_thrust, clip_torque, limit_til
 from ddpi_mav.quad.behaviour import Exploration, Policy
 from ddpi_mav.quad.cascade import thrust_attitude_from_accel
 from ddpi_mav.quad.reference import ReferencePoint
+from ddpi_mav.samples import SetpointSample
 
 FloatArray = NDArray[np.float64]
 INNER_MODES = ("autopilot", "torque")
@@ -65,7 +67,7 @@ class StepOutput:
 
     u_p_cmd_ned_m_s2: FloatArray  # policy + exploration, before the tilt limit
     u_p_ned_m_s2: FloatArray  # after the tilt limit
-    q_wxyz: FloatArray
+    q_wxyz: FloatArray | None  # None for a position target
     thrust: float  # clipped to the limits
     euler_d_rad: FloatArray
     euler_rate_d_rad_s: FloatArray
@@ -73,6 +75,31 @@ class StepOutput:
     excitation_position: FloatArray
     excitation_attitude: FloatArray | None
     saturated: bool
+    #: kind "position" only: (p_ned_m, v_ned_m_s, a_ned_m_s2 or None, yaw_rad) sent as the autopilot's target
+    position_target: tuple[FloatArray, FloatArray, FloatArray | None, float] | None = None
+
+
+def _vec(values: FloatArray | None) -> tuple[float, ...] | None:
+    return None if values is None else tuple(float(x) for x in values)
+
+
+def setpoint_from(out: StepOutput, kind: str, t_boot_s: float, t_send_ns: int) -> SetpointSample:
+    """The set-point of one step's output (``kind`` attitude, actuator or position)."""
+    if kind == "position":
+        p, v, a, yaw = out.position_target  # type: ignore[misc]
+        return SetpointSample(t_boot_s, t_send_ns, kind, None, math.nan, None, _vec(p), _vec(v), _vec(a), float(yaw))
+    q = _vec(out.q_wxyz) if kind == "attitude" else None
+    return SetpointSample(t_boot_s, t_send_ns, kind, q, float(out.thrust), _vec(out.torque))  # type: ignore[arg-type]
+
+
+def echo_values(setpoint: SetpointSample) -> tuple[float, ...] | None:
+    """The values the autopilot echoes for a set-point (ATTITUDE_TARGET q + thrust, ACTUATOR_CONTROL_TARGET
+    controls 0..3); None for a position target (POSITION_TARGET_LOCAL_NED is periodic, not an echo)."""
+    if setpoint.kind == "attitude":
+        return (*setpoint.q_wxyz, setpoint.thrust)  # type: ignore[misc]
+    if setpoint.kind == "actuator":
+        return (*setpoint.torque, setpoint.thrust)  # type: ignore[misc]
+    return None
 
 
 @dataclass
@@ -88,6 +115,11 @@ class CascadeController:
     def __post_init__(self) -> None:
         if self.inner not in INNER_MODES:
             raise ValueError(f"inner mode must be one of {INNER_MODES}, got {self.inner!r}")
+
+    @property
+    def kind(self) -> str:
+        """The set-point kind it produces: ``"attitude"`` (autopilot inner loop) or ``"actuator"`` (torque)."""
+        return "attitude" if self.inner == "autopilot" else "actuator"
 
     def step(self, state: VehicleState, ref: ReferencePoint, t_explore_s: float | None) -> StepOutput:
         """One step; ``t_explore_s`` is the exploration time (None: no exploration this step)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from dataclasses import replace
 from collections.abc import Callable
 from typing import Any
 
@@ -18,14 +19,28 @@ from ddpi_mav.flightlog import FlightLogWriter
 from ddpi_mav.link.vehicle import Vehicle
 from ddpi_mav.offboard.commander import Commander, MavlinkCommander
 from ddpi_mav.offboard.control import CascadeController
+from ddpi_mav.offboard.position_target import POSITION_MODE, AutopilotPolicy, PositionTargetController
 from ddpi_mav.offboard.plan import (
     FlightPlan, FlightResult, Progress, StreamConfig, plan_flight, request_telemetry, telemetry_requests,
 )
 from ddpi_mav.offboard.streamer import Streamer
 from ddpi_mav.quad.behaviour import Exploration, Policy
 from ddpi_mav.quad.reference import Reference
+from ddpi_mav.recorder import TelemetryLogger
 
 COMMANDERS = ("mavlink", "mavsdk")
+SETPOINT_MESSAGES = {"autopilot": "SET_ATTITUDE_TARGET", "torque": "SET_ACTUATOR_CONTROL_TARGET",
+                     POSITION_MODE: "SET_POSITION_TARGET_LOCAL_NED"}
+
+
+def make_controller(policy: Policy | AutopilotPolicy, config: StreamConfig,
+                    exploration: Exploration) -> tuple[CascadeController | PositionTargetController, StreamConfig]:
+    """The step controller of ``policy`` and the config it flies with (``inner="position"`` for the autopilot)."""
+    if isinstance(policy, AutopilotPolicy):
+        return PositionTargetController(policy, exploration), replace(config, inner=POSITION_MODE)
+    if config.inner == POSITION_MODE:
+        raise ConfigError("inner mode 'position' flies the autopilot policy only")
+    return CascadeController(policy, config.limits, config.inner, exploration), config
 
 
 def make_commander(name: str, vehicle: Vehicle) -> Commander:
@@ -44,6 +59,8 @@ def flight_metadata(vehicle: Vehicle, url: str, plan: FlightPlan, policy: Policy
     """The ``ddpi`` metadata record: everything needed to train from the log without the command line."""
     loops = {"position": {"state": ["pn", "vn", "pe", "ve", "pd", "vd"], "input": "u_p_ned_m_s2",
                           "input_units": "m/s^2 (NED acceleration)", "hover_thrust": policy.hover_thrust}}
+    if config.inner == POSITION_MODE:
+        loops = {}  # the autopilot closes both loops: nothing to train from
     if config.inner == "torque":
         loops["attitude"] = {"state": ["phi", "phidot", "theta", "thetadot", "psi", "psidot"],
                              "input": "torque", "input_units": "normalised -1..1 (SET_ACTUATOR_CONTROL_TARGET)"}
@@ -55,8 +72,7 @@ def flight_metadata(vehicle: Vehicle, url: str, plan: FlightPlan, policy: Policy
         "trajectory": plan.describe(),
         "behaviour": {"policy": policy.describe(), "exploration": exploration.describe()},
         "loops": loops,
-        "inner": {"mode": config.inner, "setpoint": "SET_ATTITUDE_TARGET" if config.inner == "autopilot"
-                  else "SET_ACTUATOR_CONTROL_TARGET"},
+        "inner": {"mode": config.inner, "setpoint": SETPOINT_MESSAGES[config.inner]},
         "stream": config.describe(),
     }
     meta.update(extra or {})
@@ -69,25 +85,25 @@ async def fly_vehicle(vehicle: Vehicle, policy: Policy, reference: Reference, du
                       abort: asyncio.Event | None = None, progress: Callable[[Progress], None] | None = None,
                       metadata: dict | None = None, url: str = "") -> FlightResult:
     """Fly on an already connected :class:`Vehicle` (telemetry requested here); see :func:`fly`."""
-    config = config or StreamConfig()
     exploration = exploration or Exploration()
+    controller, config = make_controller(policy, config or StreamConfig(), exploration)
     cmd = make_commander(commander, vehicle)
     await cmd.open()
-    log = None
+    log = logger = None
     try:
         await request_telemetry(vehicle, telemetry_requests(config))
         plan = await plan_flight(vehicle, reference, duration_s, config, cmd)
-        controller = CascadeController(policy, config.limits, config.inner, exploration)
         if log_path is not None:
             meta = flight_metadata(vehicle, url or vehicle.endpoint.url, plan, policy, exploration, config,
                                    commander, metadata)
             log = FlightLogWriter(log_path, metadata=meta)
-            vehicle.add_listener(log.write_mavlink)
+            logger = TelemetryLogger(vehicle, log, all_components=True).start()  # /vehicle/* and /ddpi/link
         streamer = Streamer(vehicle, cmd, controller, plan, config, log, abort, progress)
         return await streamer.run()
     finally:
+        if logger is not None:
+            await logger.stop()
         if log is not None:
-            vehicle.remove_listener(log.write_mavlink)
             log.close()
         await cmd.close()
 

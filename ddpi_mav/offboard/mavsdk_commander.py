@@ -11,6 +11,11 @@ Set-points use ``Offboard.set_attitude`` (roll/pitch/yaw in degrees from the qua
 MAVSDK turns back into the same quaternion, type_mask 7) and ``Offboard.set_actuator_control``
 (group 0: torques, thrust). MAVSDK also repeats the last set-point at 20 Hz by itself.
 
+Position set-points (``fly --policy autopilot``) use ``Offboard.set_position_velocity_acceleration_ned``
+(position, velocity and acceleration), ``set_position_velocity_ned`` (``--autopilot-setpoint pv``),
+``set_velocity_ned`` (the idle zero-velocity set-point) or ``set_position_ned``: all
+SET_POSITION_TARGET_LOCAL_NED in LOCAL_NED, yaw in degrees.
+
 Measured limitation of MAVSDK 4.1.0: ``set_attitude`` sends at once on every call, but
 ``set_actuator_control`` only stores the value for MAVSDK's own 20 Hz repeat, and each call
 restarts that timer: called at 100 Hz it sends almost nothing (259 calls in 3 s -> 7 messages).
@@ -35,7 +40,8 @@ from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync
 from mavsdk.plugins.action import ActionError
 from mavsdk.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
-from mavsdk.plugins.offboard import ActuatorControl, ActuatorControlGroup, Attitude, OffboardError
+from mavsdk.plugins.offboard import (AccelerationNed, ActuatorControl, ActuatorControlGroup, Attitude, OffboardError,
+                                     PositionNedYaw, VelocityNedYaw)
 
 from ddpi_mav import frames
 from ddpi_mav.errors import CommandError, NoHeartbeatError
@@ -76,6 +82,23 @@ def actuator_message_of(setpoint: SetpointSample, target_system: int) -> Mavlink
     fields = {"time_usec": int(max(setpoint.t_boot_s, 0.0) * 1e6), "group_mlx": 0, "target_system": target_system,
               "target_component": 1, "controls": setpoint_controls(setpoint)}
     return MavlinkMessage("SET_ACTUATOR_CONTROL_TARGET", 0, 0, target_system, 1, json.dumps(fields))
+
+
+def position_call(offboard: Any, setpoint: SetpointSample) -> Any:
+    """The ``Offboard`` coroutine that sends a position set-point (see the module docstring)."""
+    yaw_deg = math.degrees(setpoint.yaw_rad) if setpoint.yaw_rad is not None else math.nan
+    p, v, a = setpoint.p_ned_m, setpoint.v_ned_m_s, setpoint.a_ned_m_s2
+    pos = PositionNedYaw(*(float(x) for x in p), yaw_deg) if p is not None else None
+    vel = VelocityNedYaw(*(float(x) for x in v), yaw_deg) if v is not None else None
+    if pos is not None and vel is not None and a is not None:
+        return offboard.set_position_velocity_acceleration_ned(pos, vel, AccelerationNed(*(float(x) for x in a)))
+    if pos is not None and vel is not None:
+        return offboard.set_position_velocity_ned(pos, vel)
+    if vel is not None:
+        return offboard.set_velocity_ned(vel)
+    if pos is not None:
+        return offboard.set_position_ned(pos)
+    raise CommandError("a position set-point needs a position or a velocity")
 
 
 class MavsdkCommander:
@@ -144,6 +167,8 @@ class MavsdkCommander:
         try:
             if setpoint.kind == "attitude":
                 await self._offboard.set_attitude(attitude_of(setpoint))
+            elif setpoint.kind == "position":
+                await position_call(self._offboard, setpoint)
             else:
                 await self._offboard.set_actuator_control(actuator_control_of(setpoint))
                 await self._direct.send_message(actuator_message_of(setpoint, self.vehicle.sysid))
@@ -158,6 +183,12 @@ class MavsdkCommander:
                 await self._action.land()
         except (OffboardError, ActionError) as error:
             raise CommandError(f"MAVSDK stop ({mode}) failed: {error.result.name}") from error
+
+    async def disarm(self) -> None:
+        try:
+            await self._action.disarm()
+        except ActionError as error:
+            raise CommandError(f"MAVSDK disarm failed: {error.result.name}") from error
 
     async def close(self) -> None:
         self._bridging = False

@@ -183,6 +183,7 @@ def pd_policy_from_args(args: argparse.Namespace, hover_thrust: float) -> Behavi
 
 
 def print_progress(p: Progress) -> None:
+    """One progress line on stderr: the phase, the vehicle time into it, the tracking error, the rate."""
     err = "" if math.isnan(p.error_m) else f"  error {p.error_m:6.3f} m (rms {p.rms_error_m:.3f})"
     print(f"[{p.phase:>9}] t {p.elapsed_s:6.1f} s{err}  {p.rate_hz:6.1f} Hz", file=sys.stderr, flush=True)
 
@@ -197,16 +198,33 @@ def print_result(result: FlightResult, out: Any = sys.stdout) -> None:
         print(f"log: {result.log_path}", file=out)
 
 
+#: exit code of a flight stopped by Ctrl-C (128 + SIGINT, as the shell reports it)
+EXIT_INTERRUPTED = 130
+
+
 def run_flight(args: argparse.Namespace, policy_for: Any, exploration: Exploration, metadata: dict) -> int:
-    """Connect, build the policy (``policy_for(hover_thrust_param) -> Policy``), fly, print; exit code."""
+    """Connect, build the policy (``policy_for(hover_thrust_param) -> Policy``), fly, print; exit code.
+
+    0 when the flight ran its duration, 130 when Ctrl-C stopped it (USER_ABORT) or came while
+    connecting, a FlightError (exit 1) for every other stop reason.
+    """
     result = asyncio.run(_run(args, policy_for, exploration, metadata))
+    if result is None:
+        print(f"ddpi-mav {metadata.get('command', 'fly')}: interrupted while connecting; nothing was armed",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     print_result(result)
+    if result.stop_reason is StopReason.USER_ABORT:
+        print(f"ddpi-mav {metadata.get('command', 'fly')}: interrupted: flight stopped: USER_ABORT: {result.detail}",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     if result.stop_reason is not StopReason.DURATION_ELAPSED:
         raise FlightError(f"flight stopped early: {result.stop_reason.name}: {result.detail}")
     return 0
 
 
-async def _run(args: argparse.Namespace, policy_for: Any, exploration: Exploration, metadata: dict) -> FlightResult:
+async def _run(args: argparse.Namespace, policy_for: Any, exploration: Exploration,
+               metadata: dict) -> FlightResult | None:
     from ddpi_mav.link.vehicle import Vehicle
     from ddpi_mav.offboard.flight import fly_vehicle
     from ddpi_mav.offboard.params import read_param
@@ -217,6 +235,8 @@ async def _run(args: argparse.Namespace, policy_for: Any, exploration: Explorati
     config = config_from_args(args)
     vehicle = await _unless_aborted(abort, Vehicle.connect(args.connect, heartbeat_timeout_s=args.heartbeat_timeout_s,
                                                            link_loss_s=config.watchdog.link_loss_s))
+    if vehicle is None:
+        return None
     async with vehicle:
         policy: Policy = policy_for(await read_param(vehicle, "MPC_THR_HOVER"))
         return await fly_vehicle(vehicle, policy, reference_from_args(args), args.duration_s, args.output,
@@ -226,7 +246,7 @@ async def _run(args: argparse.Namespace, policy_for: Any, exploration: Explorati
 
 
 async def _unless_aborted(abort: asyncio.Event, coro: Any) -> Any:
-    """Await ``coro`` unless Ctrl-C comes first (then FlightError: nothing was armed)."""
+    """Await ``coro`` unless Ctrl-C comes first (then None: nothing was armed)."""
     task, stop = asyncio.ensure_future(coro), asyncio.ensure_future(abort.wait())
     try:
         done, _ = await asyncio.wait({task, stop}, return_when=asyncio.FIRST_COMPLETED)
@@ -235,7 +255,7 @@ async def _unless_aborted(abort: asyncio.Event, coro: Any) -> Any:
     if task not in done:
         task.cancel()
         await asyncio.gather(task, return_exceptions=True)
-        raise FlightError("interrupted while connecting; nothing was armed")
+        return None
     return task.result()
 
 

@@ -29,9 +29,36 @@ ECHO_OF_INNER = {"autopilot": "ATTITUDE_TARGET", "torque": "ACTUATOR_CONTROL_TAR
 
 
 def telemetry_requests(config: "StreamConfig") -> dict[str, float]:
-    """The rates to request for a flight: the configured ones minus the echo of the other inner mode."""
+    """The rates to request for a flight: the configured ones minus the echo of the other inner mode.
+
+    A position-target flight (``inner="position"``) asks for no ACTUATOR_CONTROL_TARGET and for the
+    autopilot's ATTITUDE_TARGET (its position controller's output) at most at the set-point rate.
+    """
+    if config.inner == "position":
+        rates = {k: v for k, v in config.telemetry_rates_hz.items() if k != ECHO_OF_INNER["torque"]}
+        if "ATTITUDE_TARGET" in rates:
+            rates["ATTITUDE_TARGET"] = min(rates["ATTITUDE_TARGET"], config.rate_hz)
+        return rates
     other = ECHO_OF_INNER["torque" if config.inner == "autopilot" else "autopilot"]
     return {k: v for k, v in config.telemetry_rates_hz.items() if k != other}
+#: time-stamped streams that show how far the vehicle clock has got (PING, TIMESYNC excluded: they echo
+#: the sender's clock)
+CLOCK_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
+                 "ATTITUDE_TARGET", "ACTUATOR_CONTROL_TARGET", "HIGHRES_IMU")
+
+
+def newest_stream_time(vehicle: Any) -> float:
+    """The newest vehicle boot time (s) carried by the autopilot's telemetry streams (-inf if none)."""
+    newest = -math.inf
+    for name in CLOCK_STREAMS:
+        entry = vehicle.latest(name)
+        if entry is not None:
+            msg = entry[0]
+            t = msg.time_boot_ms * 1e-3 if hasattr(msg, "time_boot_ms") else msg.time_usec * 1e-6
+            newest = max(newest, t)
+    return newest
+
+
 _WAIT_S = 0.1  # wall seconds between watchdog checks while waiting for telemetry
 
 
@@ -40,7 +67,7 @@ class StreamConfig:
     """Streamer settings. Times are vehicle seconds unless named ``*_wall_s``."""
 
     rate_hz: float = 100.0
-    inner: str = "autopilot"
+    inner: str = "autopilot"  # "autopilot" | "torque" (CascadeController) | "position" (PositionTargetController)
     limits: Limits = field(default_factory=Limits)
     watchdog: Watchdog = field(default_factory=Watchdog)
     prestream_s: float = 1.0
@@ -76,7 +103,7 @@ class Progress:
     """What the streamer reports about once per ``progress_period_wall_s``."""
 
     phase: str
-    elapsed_s: float  # vehicle seconds into the tracking phase (0 before it)
+    elapsed_s: float  # vehicle seconds into the current phase (prestream, engage, climb or track)
     error_m: float  # current position error (NaN before tracking)
     rms_error_m: float
     rate_hz: float  # set-points per vehicle second over the last report interval
@@ -136,7 +163,10 @@ async def request_telemetry(vehicle: Any, rates_hz: dict[str, float]) -> dict[st
 
 
 def idle_setpoint(inner: str) -> SetpointSample:
-    """Level, zero-thrust set-point of the inner mode's kind (sent only while waiting for telemetry)."""
+    """Level, zero-thrust set-point of the inner mode's kind (sent only while waiting for telemetry);
+    for a position-target flight a zero-velocity target (position and yaw ignored)."""
+    if inner == "position":
+        return SetpointSample(0.0, time.time_ns(), "position", None, math.nan, v_ned_m_s=(0.0, 0.0, 0.0))
     if inner == "autopilot":
         return SetpointSample(0.0, time.time_ns(), "attitude", (1.0, 0.0, 0.0, 0.0), 0.0)
     return SetpointSample(0.0, time.time_ns(), "actuator", None, 0.0, (0.0, 0.0, 0.0))

@@ -29,33 +29,15 @@ import numpy as np
 from ddpi_mav.errors import DdpiError, LinkError
 from ddpi_mav.flightlog import schema as topics
 from ddpi_mav.link.vehicle import TelemetryTimeout
-from ddpi_mav.offboard.control import CascadeController, StepOutput, VehicleState
+from ddpi_mav.offboard.control import CascadeController, StepOutput, VehicleState, echo_values, setpoint_from
 from ddpi_mav.offboard.plan import (  # noqa: F401 - re-exported: StreamConfig & co. lived here first
-    DEFAULT_TELEMETRY_RATES_HZ, FlightPlan, FlightResult, Progress, StreamConfig, plan_flight, request_telemetry,
-    telemetry_requests,
+    CLOCK_STREAMS, DEFAULT_TELEMETRY_RATES_HZ, FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time,
+    plan_flight, request_telemetry, telemetry_requests,
 )
 from ddpi_mav.offboard.safety import StopReason, check_mode
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
 from ddpi_mav.samples import SetpointSample
-
-#: time-stamped streams that show how far the vehicle clock has got (PING, TIMESYNC excluded: they echo
-#: the sender's clock)
-CLOCK_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
-                 "ATTITUDE_TARGET", "ACTUATOR_CONTROL_TARGET", "HIGHRES_IMU")
-
-
-def newest_stream_time(vehicle: Any) -> float:
-    """The newest vehicle boot time (s) carried by the autopilot's telemetry streams (-inf if none)."""
-    newest = -math.inf
-    for name in CLOCK_STREAMS:
-        entry = vehicle.latest(name)
-        if entry is not None:
-            msg = entry[0]
-            t = msg.time_boot_ms * 1e-3 if hasattr(msg, "time_boot_ms") else msg.time_usec * 1e-6
-            newest = max(newest, t)
-    return newest
-
 
 class Streamer:
     """One flight; build it and ``await streamer.run()``. See the module docstring."""
@@ -65,13 +47,15 @@ class Streamer:
                  progress: Callable[[Progress], None] | None = None) -> None:
         self.vehicle, self.commander, self.controller, self.plan = vehicle, commander, controller, plan
         self.config, self.log, self.abort, self.on_progress = config, log, abort, progress
-        self.kind = "attitude" if controller.inner == "autopilot" else "actuator"
+        self.kind = controller.kind
         self.stats = LoopStats(1.0 / config.rate_hz)
         self.latency = EchoLatency()
         self.resends = 0
         self._last_setpoint: SetpointSample | None = None
         self.phase = "prestream"
         self.engaged = False
+        self.armed_here = False  # this flight armed the vehicle (it was disarmed before)
+        self._armed_before: bool | None = None  # the vehicle's arming state when engaging began
         self._hold = Hover(origin_ned_m=plan.start_ned_m, yaw_rad=plan.reference.yaw_rad)
         self._t_phase0 = math.nan
         self._t_last = math.nan
@@ -100,8 +84,10 @@ class Streamer:
             if self._engage_task is not None and not self._engage_task.done():
                 self._engage_task.cancel()
         stop_result = await self._request_stop(reason)
+        disarm_result = await self._disarm_if_grounded(reason)
         self._event("stop", stop_reason=reason.name, detail=detail, stop_mode=self.config.stop_mode,
-                    stop_result=stop_result, t_detected_ns=detected_ns, timing=self.timing())
+                    stop_result=stop_result, disarm_result=disarm_result, t_detected_ns=detected_ns,
+                    timing=self.timing())
         if error is not None:
             raise error
         t, e = (np.array(v) for v in zip(*self._errors)) if self._errors else (np.zeros(0), np.zeros(0))
@@ -189,10 +175,12 @@ class Streamer:
 
     async def _engage(self) -> tuple[StopReason, str] | None:
         """Arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
+        self._armed_before = self.vehicle.armed
         try:
             await self.commander.arm()
         except DdpiError as error:
             return StopReason.ARM_REJECTED, str(error)
+        self.armed_here = not self._armed_before
         self._event("armed")
         try:
             await self.commander.start_offboard()
@@ -217,19 +205,19 @@ class Streamer:
     async def _tick(self, state: VehicleState) -> None:
         ref, t_track = self._reference(state.t_boot_s)
         out = self.controller.step(state, ref, t_track)
-        q = tuple(float(x) for x in out.q_wxyz) if self.kind == "attitude" else None
-        torque = tuple(float(x) for x in out.torque) if out.torque is not None else None
-        setpoint = SetpointSample(state.t_boot_s, time.time_ns(), self.kind, q, out.thrust, torque)
+        setpoint = setpoint_from(out, self.kind, state.t_boot_s, time.time_ns())
         await self.commander.send_setpoint(setpoint)
         self._last_setpoint = setpoint
         self.stats.record(setpoint.t_boot_s, setpoint.t_send_ns)
-        self.latency.sent((*q, out.thrust) if q is not None else (*torque, out.thrust), state.t_boot_s)
+        echo = echo_values(setpoint)
+        if echo is not None:
+            self.latency.sent(echo, state.t_boot_s)
         self._t_last = state.t_boot_s
         if t_track is not None:
             self._errors.append((t_track, float(np.linalg.norm(state.p_ned_m - ref.p_ned_m))))
         if self.log is not None:
             self._log_step(state, setpoint, ref, out, t_track)
-        self._report(t_track)
+        self._report(state.t_boot_s)
 
     def _log_step(self, state: VehicleState, sp: SetpointSample, ref: ReferencePoint, out: StepOutput,
                   t_track: float | None) -> None:
@@ -250,7 +238,8 @@ class Streamer:
             log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "attitude",
                                                 "value": out.excitation_attitude, "t_explore_s": t_track}, now)
 
-    def _report(self, t_track: float | None) -> None:
+    def _report(self, t_s: float) -> None:
+        """Progress at vehicle time ``t_s``: the phase, the time into it, the tracking error, the rate."""
         now = time.monotonic()
         if self.on_progress is None or now < self._progress_next:
             return
@@ -258,7 +247,7 @@ class Streamer:
         span = window[-1] - window[0] if len(window) > 1 else 0.0
         errors = np.array([e for _, e in self._errors]) if self._errors else np.zeros(0)
         self.on_progress(Progress(
-            self.phase, t_track or 0.0, float(errors[-1]) if errors.size else math.nan,
+            self.phase, max(0.0, t_s - self._t_phase0), float(errors[-1]) if errors.size else math.nan,
             float(np.sqrt(np.mean(errors**2))) if errors.size else math.nan,
             (len(window) - 1) / span if span > 0 else math.nan))
         self._progress_next, self._progress_index = now + self.config.progress_period_wall_s, len(self.stats) - 1
@@ -293,17 +282,34 @@ class Streamer:
         """
         if reason is StopReason.OFFBOARD_LEFT:
             return f"not requested: the vehicle is in {self.vehicle.mode}, chosen by someone else"
+        return await self._bounded(self.commander.stop(self.config.stop_mode), reason)
+
+    async def _bounded(self, command: Any, reason: StopReason) -> str:
+        """Await a stop-time command within ``stop_timeout_wall_s`` (0.5 s after LINK_LOST: one try)."""
+        timeout = self.config.stop_timeout_wall_s
         if reason is StopReason.LINK_LOST:
-            timeout = min(0.5, self.config.stop_timeout_wall_s)  # one try: the link is most likely gone
-        else:
-            timeout = self.config.stop_timeout_wall_s
+            timeout = min(0.5, timeout)  # the link is most likely gone
         try:
-            await asyncio.wait_for(self.commander.stop(self.config.stop_mode), timeout)
+            await asyncio.wait_for(command, timeout)
             return "ok"
         except asyncio.TimeoutError:
             return f"no answer within {timeout:g} s"
         except DdpiError as error:
             return f"failed: {error}"
+
+    async def _disarm_if_grounded(self, reason: StopReason) -> str:
+        """Disarm a vehicle this flight armed and never flew (OFFBOARD never engaged); the outcome as text.
+
+        E.g. OFFBOARD_REJECTED after arming (PX4 >= 1.14 with ``--inner torque``) would otherwise leave
+        it armed on the ground until the autopilot's own auto-disarm.
+        """
+        armed_by_us = self._armed_before is False and (self.armed_here or self.vehicle.armed)  # also if cut short
+        if not armed_by_us or self.engaged:
+            return "not needed"
+        result = await self._bounded(self.commander.disarm(), reason)
+        if result == "ok":
+            self._event("disarmed")
+        return result
 
     def _event(self, event: str, t_boot_s: float | None = None, **extra: Any) -> None:
         if self.log is None:

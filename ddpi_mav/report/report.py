@@ -99,6 +99,8 @@ def _label(log: FlightLog, metrics: FlightMetrics) -> str:
     meta = log.metadata.get(topics.METADATA_NAME, {})
     if meta.get("laws"):
         return "learned"
+    if meta.get("policy") == "autopilot":
+        return "autopilot"
     return {"fly": "PD", "collect": "PD + exploration", "record": "recorded"}.get(metrics.command or "", log.path.stem)
 
 

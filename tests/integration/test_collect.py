@@ -43,6 +43,16 @@ def test_collect_exits_cleanly_and_reports(collected):
     assert out.exists()
 
 
+def test_link_statistics_are_logged_through_the_flight(collected):
+    _, out, _, _ = collected
+    log = read_flight_log(out)
+    link, attitude = log.topic("/ddpi/link"), log.topic("/vehicle/attitude")
+    assert len(link) >= DURATION_S / 2  # about once a second, and a last one when the flight ends
+    assert link["lost"][-1] == 0 and link["bad_frames"][-1] == 0
+    assert link["received"][-1] > len(attitude) and link["logged"][-1] >= len(attitude)
+    assert np.all(np.diff(link["received"]) > 0)
+
+
 def test_setpoints_at_the_requested_rate_on_the_vehicle_clock(collected):
     inner, out, _, _ = collected
     log = read_flight_log(out)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from pymavlink import mavutil  # an independent peer, as a ground station would be
 
 from ddpi_mav.flightlog import read_flight_log
@@ -18,7 +19,7 @@ from ddpi_mav.offboard.plan import StreamConfig
 from ddpi_mav.offboard.safety import Geofence, StopReason
 from ddpi_mav.quad.behaviour import BehaviourPolicy
 from ddpi_mav.quad.reference import Spiral
-from test_fly_support import ENV, ROOT, StubProcess, free_udp_port
+from test_fly_support import ENV, ROOT, StubProcess, free_udp_port, observe_vehicle
 
 CONFIG = StreamConfig(progress_period_wall_s=0.02)
 
@@ -114,25 +115,50 @@ def test_leaving_the_geofence_box_stops_the_flight(tmp_path):
     assert pos["z"].min() > -1.8  # stopped soon after crossing d = -1.5 m (the spiral climbs at 0.8 m/s)
 
 
-def test_offboard_refused_by_the_vehicle_is_offboard_rejected(tmp_path):
-    """COM_OF_LOSS_T = 0: no set-point stream is ever fresh enough, the stub refuses OFFBOARD."""
-    port, out = free_udp_port(), tmp_path / "refused.mcap"
-    with StubProcess(port, "--param", "COM_OF_LOSS_T=0", lockstep=True):
+@pytest.fixture(scope="module")
+def refused(tmp_path_factory):
+    """COM_OF_LOSS_T = 0: no set-point stream is ever fresh enough, the stub refuses OFFBOARD (after arming).
+    The flight, its progress reports, and the vehicle as a fresh peer sees it afterwards."""
+    port, out, progress = free_udp_port(), tmp_path_factory.mktemp("refused") / "refused.mcap", []
+    with StubProcess(port, "--param", "COM_OF_LOSS_T=0", lockstep=True) as stub:
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 5.0, str(out),
-            config=CONFIG, heartbeat_timeout_s=5.0), 40))
+            config=CONFIG, heartbeat_timeout_s=5.0, progress=progress.append), 40))
+        after = asyncio.run(observe_vehicle(stub.port, seconds=0.2, lockstep=True))
+    return result, out, progress, after
+
+
+def test_offboard_refused_by_the_vehicle_is_offboard_rejected(refused):
+    result, out, _, _ = refused
     assert result.stop_reason is StopReason.OFFBOARD_REJECTED, result.detail
     assert "TEMPORARILY_REJECTED" in result.detail and not result.engaged
     events = read_flight_log(out).topic("/ddpi/event")
     assert "offboard" not in list(events["event"]) and events["stop_reason"][-1] == "OFFBOARD_REJECTED"
 
 
-def test_ctrl_c_is_user_abort_and_the_log_is_complete(tmp_path):
+def test_a_vehicle_armed_but_never_flown_is_disarmed(refused):
+    _, out, _, after = refused
+    events = read_flight_log(out).topic("/ddpi/event")
+    names = list(events["event"])
+    assert "armed" in names and "disarmed" in names and names.index("armed") < names.index("disarmed")
+    assert events["disarm_result"][-1] == "ok"
+    assert after["armed"] is False  # not left armed on the ground until the autopilot's auto-disarm (10 s)
+
+
+def test_progress_reports_the_time_into_prestream_and_engage(refused):
+    _, _, progress, _ = refused
+    prestream = [p.elapsed_s for p in progress if p.phase == "prestream"]
+    assert 0.5 < max(prestream) <= 1.05 and prestream == sorted(prestream)  # 1 s of prestream, vehicle time
+    assert any(p.elapsed_s > 0 for p in progress if p.phase == "engage")
+
+
+@pytest.mark.parametrize("command", [["collect"], ["fly", "--policy", "pd"]])
+def test_ctrl_c_is_user_abort_exit_130_and_the_log_is_complete(tmp_path, command):
     port, out = free_udp_port(), tmp_path / "abort.mcap"
     with StubProcess(port, lockstep=True):
-        proc = subprocess.Popen([sys.executable, "-m", "ddpi_mav.cli", "collect", "--connect", f"udpin://127.0.0.1:{port}",
-                                 "--duration-s", "60", "-o", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env=ENV, cwd=ROOT)
+        proc = subprocess.Popen([sys.executable, "-m", "ddpi_mav.cli", *command, "--connect", f"udpin://127.0.0.1:{port}",
+                                 "--duration-s", "60", "--climb-speed-m-s", "3", "-o", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
         try:
             deadline = time.monotonic() + 30
             for line in proc.stderr:  # progress lines; interrupt once tracking
@@ -143,7 +169,7 @@ def test_ctrl_c_is_user_abort_and_the_log_is_complete(tmp_path):
         finally:
             if proc.poll() is None:
                 proc.kill()
-    assert proc.returncode == 1
-    assert "stop: USER_ABORT" in stdout and "USER_ABORT" in stderr
+    assert proc.returncode == 130  # as README and docs/cli.md promise for an interrupted command
+    assert "stop: USER_ABORT" in stdout and "interrupted" in stderr and "USER_ABORT" in stderr
     log = read_flight_log(out)
     assert not log.truncated and log.topic("/ddpi/event")["stop_reason"][-1] == "USER_ABORT"

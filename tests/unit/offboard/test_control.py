@@ -77,3 +77,33 @@ def test_torque_mode_runs_the_attitude_pd_and_clips():
 def test_unknown_inner_mode_is_rejected():
     with pytest.raises(ValueError, match="inner mode"):
         CascadeController(bh.BehaviourPolicy(), inner="rates")
+
+
+@pytest.mark.parametrize("mode", ["pva", "pv"])
+def test_autopilot_policy_sends_the_reference_itself(mode):
+    from ddpi_mav.offboard.control import setpoint_from
+    from ddpi_mav.offboard.position_target import AutopilotPolicy, PositionTargetController
+
+    spiral = ref.Spiral(origin_ned_m=(1, 2, -2.5), yaw_rad=0.3)
+    point = spiral(4.0)
+    out = PositionTargetController(AutopilotPolicy(mode)).step(state(9.0, p=(5, 5, -1)), point, 4.0)
+    sp = setpoint_from(out, "position", 9.0, 123)
+    assert sp.kind == "position" and sp.q_wxyz is None and sp.torque is None and sp.t_boot_s == 9.0
+    np.testing.assert_allclose(sp.p_ned_m, point.p_ned_m)
+    np.testing.assert_allclose(sp.v_ned_m_s, point.v_ned_m_s)
+    assert sp.yaw_rad == pytest.approx(0.3)
+    if mode == "pva":
+        np.testing.assert_allclose(sp.a_ned_m_s2, point.a_ned_m_s2)
+        assert np.linalg.norm(point.a_ned_m_s2) > 0.1  # the spiral's centripetal acceleration
+    else:
+        assert sp.a_ned_m_s2 is None
+
+
+def test_autopilot_policy_refuses_exploration_and_unknown_modes():
+    from ddpi_mav.errors import ConfigError
+    from ddpi_mav.offboard.position_target import AutopilotPolicy, PositionTargetController
+
+    with pytest.raises(ConfigError):
+        AutopilotPolicy("a")
+    with pytest.raises(ConfigError, match="exploration"):
+        PositionTargetController(exploration=bh.make_exploration(0.02, 0.0, 5, (0.5, 10.0), 0))

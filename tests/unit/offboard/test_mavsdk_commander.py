@@ -9,12 +9,13 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from ddpi_mav import frames
 from ddpi_mav.link.codec import MavlinkCodec
 from ddpi_mav.offboard.commander import Commander
 from ddpi_mav.offboard.mavsdk_commander import (
-    MavsdkCommander, actuator_control_of, actuator_message_of, attitude_of,
+    MavsdkCommander, actuator_control_of, actuator_message_of, attitude_of, position_call,
 )
 from ddpi_mav.samples import SetpointSample
 
@@ -40,32 +41,58 @@ def test_mavsdk_commander_satisfies_the_protocol():
     assert isinstance(MavsdkCommander(vehicle=None), Commander)
 
 
-def test_mavsdk_41_set_actuator_control_alone_does_not_stream_at_the_call_rate():
-    """Why the commander also sends through MavlinkDirect: 100 calls in 1 s give a handful of frames."""
+async def _offboard_frames(calls, name: str, interval_s: float = 0.01) -> list:
+    """Run ``calls(offboard, k)`` for each k on a real MAVSDK (raw://) seeing one autopilot heartbeat; the
+    frames of message ``name`` it emitted, decoded."""
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
 
-    async def scenario():
-        loop = asyncio.get_running_loop()
-        autopilot, decoder = MavlinkCodec(1, 1), MavlinkCodec()
-        out: list[bytes] = []
-        mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        try:
-            await mavsdk.add_any_connection("raw://")
-            mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(lambda d: loop.call_soon_threadsafe(out.append, d))
-            heartbeat = autopilot.encode(autopilot.mav.heartbeat_encode(2, 12, 1, 0, 3))
-            mavsdk._mavsdk.pass_received_raw_bytes(heartbeat)
-            system = await mavsdk.first_autopilot(timeout_s=3.0)
-            assert system is not None
-            offboard = OffboardAsync(system)
-            for k in range(100):
-                sp = SetpointSample(0.0, 0, "actuator", None, 0.5, (0.0, 0.0, k * 1e-3))
-                await offboard.set_actuator_control(actuator_control_of(sp))
-                await asyncio.sleep(0.01)
-            await asyncio.sleep(0.05)
-        finally:
-            mavsdk.destroy()
-        return [m for d in out for m in decoder.feed(d) if m.get_type() == "SET_ACTUATOR_CONTROL_TARGET"]
+    loop = asyncio.get_running_loop()
+    autopilot, decoder = MavlinkCodec(1, 1), MavlinkCodec()
+    out: list[bytes] = []
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        await mavsdk.add_any_connection("raw://")
+        mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(lambda d: loop.call_soon_threadsafe(out.append, d))
+        heartbeat = autopilot.encode(autopilot.mav.heartbeat_encode(2, 12, 1, 0, 3))
+        mavsdk._mavsdk.pass_received_raw_bytes(heartbeat)
+        system = await mavsdk.first_autopilot(timeout_s=3.0)
+        assert system is not None
+        offboard = OffboardAsync(system)
+        for call in calls:
+            await call(offboard)
+            await asyncio.sleep(interval_s)
+        await asyncio.sleep(0.05)
+    finally:
+        mavsdk.destroy()
+    return [m for d in out for m in decoder.feed(d) if m.get_type() == name]
 
-    sent = asyncio.run(scenario())
+
+def test_mavsdk_41_set_actuator_control_alone_does_not_stream_at_the_call_rate():
+    """Why the commander also sends through MavlinkDirect: 100 calls in 1 s give a handful of frames."""
+    def call(k):
+        sp = SetpointSample(0.0, 0, "actuator", None, 0.5, (0.0, 0.0, k * 1e-3))
+        return lambda offboard: offboard.set_actuator_control(actuator_control_of(sp))
+
+    sent = asyncio.run(_offboard_frames([call(k) for k in range(100)], "SET_ACTUATOR_CONTROL_TARGET"))
     assert 1 <= len(sent) <= 30  # MAVSDK's 20 Hz repeat at most, not one per call
+
+
+def test_mavsdk_position_setpoints_go_out_at_once_in_local_ned_with_the_right_mask():
+    """pva -> set_position_velocity_acceleration_ned, pv -> set_position_velocity_ned: one frame per call."""
+    def sample(k, accel):
+        return SetpointSample(0.0, 0, "position", None, math.nan, None, (1.0 + k, -2.0, -2.5), (0.5, 0.25, -0.8),
+                              (-0.1, 0.2, 0.05) if accel else None, 0.7)
+
+    for accel in (True, False):
+        calls = [lambda offboard, k=k: position_call(offboard, sample(k, accel)) for k in range(20)]
+        sent = asyncio.run(_offboard_frames(calls, "SET_POSITION_TARGET_LOCAL_NED"))
+        xs = sorted({round(m.x) for m in sent})
+        assert xs == list(range(1, 21)), xs  # every call went out (repeats of the last one aside)
+        m = sent[0]
+        assert m.coordinate_frame == 1 and not m.type_mask & 0b111111  # LOCAL_NED, position and velocity used
+        assert bool(m.type_mask & (0b111 << 6)) is not accel  # acceleration used only with pva
+        assert not m.type_mask & (1 << 10) and m.yaw == pytest.approx(0.7, abs=1e-6)
+        np.testing.assert_allclose([m.vx, m.vy, m.vz], [0.5, 0.25, -0.8], atol=1e-6)
+        if accel:
+            np.testing.assert_allclose([m.afx, m.afy, m.afz], [-0.1, 0.2, 0.05], atol=1e-6)
