@@ -94,7 +94,9 @@ def config_from_args(args: argparse.Namespace) -> StubConfig:
     if unknown:
         raise ConfigError(f"{args.config}: unknown keys {sorted(unknown)}")
     table = doc.get("vehicle", {k: v for k, v in doc.items() if not isinstance(v, dict)})
-    vehicle = apply_vehicle_arguments(VehicleParams.from_mapping(table), args)
+    profile = args.profile or str(table.get("profile", "ideal"))
+    vehicle = apply_vehicle_arguments(VehicleParams.from_mapping(table, VehicleParams.for_profile(profile)), args)
+    vehicle = vehicle.replace(profile=profile)
     server = dict(doc.get("server", {}))
     if set(server) - SERVER_KEYS:
         raise ConfigError(f"{args.config}: unknown [server] keys {sorted(set(server) - SERVER_KEYS)}")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Callable
 
 from sitl_stub import quat
 from sitl_stub.control import AttitudeController, AttitudeGains, PositionController, PositionGains, Vec3
@@ -53,10 +54,19 @@ class _Flight:
     landed_since_s: float | None = None
 
 
+def _stub_controllers(params: ParamTable, gravity_m_s2: float, dt_s: float) -> tuple[Any, Any]:
+    return (AttitudeController(AttitudeGains.from_params(params), dt_s),
+            PositionController(PositionGains.from_params(params, gravity_m_s2), dt_s))
+
+
 class Autopilot:
     """Modes, arming, offboard proof of life and failsafe, and the onboard controllers."""
 
-    def __init__(self, params: ParamTable, gravity_m_s2: float, dt_s: float) -> None:
+    def __init__(self, params: ParamTable, gravity_m_s2: float, dt_s: float,
+                 controllers: Callable[[ParamTable, float, float], tuple[Any, Any]] | None = None) -> None:
+        """``dt_s`` is the controllers' period; ``controllers(params, g, dt_s) -> (attitude, position)`` builds
+        them (default: the stub's own ``control`` classes; the px4 profile passes PX4's)."""
+        self._make = controllers or _stub_controllers
         self.params = params
         self.gravity_m_s2 = gravity_m_s2
         self.dt_s = dt_s
@@ -109,8 +119,7 @@ class Autopilot:
     def _refresh_params(self) -> None:
         if self.params.version != self._param_version:
             self._param_version = self.params.version
-            self.att = AttitudeController(AttitudeGains.from_params(self.params), self.dt_s)
-            self.pos = PositionController(PositionGains.from_params(self.params, self.gravity_m_s2), self.dt_s)
+            self.att, self.pos = self._make(self.params, self.gravity_m_s2, self.dt_s)
 
     def _text(self, severity: int, text: str) -> None:
         self.events.append(StatusText(severity, text))

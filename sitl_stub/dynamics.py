@@ -178,6 +178,10 @@ class Quadrotor:
         tq = self.torque_nm
         self.torque_nm = (tq[0] + a * (tau_cmd[0] - tq[0]), tq[1] + a * (tau_cmd[1] - tq[1]),
                           tq[2] + a * (tau_cmd[2] - tq[2]))
+        self._advance()
+
+    def _advance(self) -> None:
+        """Integrate one step with the effective ``thrust_n`` / ``torque_nm``, with ground contact."""
         if self.landed and not self._lifts_off():
             self.x = _rest_on_ground(self.x)
             return

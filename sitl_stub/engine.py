@@ -7,21 +7,20 @@ Wall-clock work (heartbeat timing, sockets, pacing) belongs to the server.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl_stub import handlers
-from sitl_stub.autopilot import HEARTBEAT, Actuation, Autopilot, StatusText
+from sitl_stub import handlers, profiles
+from sitl_stub.autopilot import HEARTBEAT, Actuation, StatusText
 from sitl_stub.codec import Codec
-from sitl_stub.dynamics import Quadrotor
 from sitl_stub.modes import Mode
 from sitl_stub.params import VehicleParams
-from sitl_stub.px4params import ParamTable, default_params
 from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
-from sitl_stub.telemetry import STREAMS, Home, Observation, Sensors, Status, ms, us
+from sitl_stub.telemetry import STREAMS, Home, Observation, Status, ms, us
 
 ID_ATTITUDE_TARGET = mavlink2.MAVLINK_MSG_ID_ATTITUDE_TARGET
 ID_ACTUATOR_CONTROL_TARGET = mavlink2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET
@@ -77,10 +76,9 @@ class Engine:
         self.dt_s = 1.0 / physics_rate_hz
         self.sysid, self.compid = sysid, compid
         self.home = home
-        self.params = ParamTable(default_params(vehicle, physics_rate_hz), param_overrides)
-        self.plant = Quadrotor(vehicle, self.dt_s)
-        self.autopilot = Autopilot(self.params, vehicle.gravity_m_s2, self.dt_s)
-        self.sensors = Sensors(vehicle, seed)
+        self.parts = profiles.build(vehicle, seed, self.dt_s, physics_rate_hz, param_overrides)
+        self.params, self.plant, self.autopilot = self.parts.params, self.parts.plant, self.parts.autopilot
+        self.sensors = self.parts.sensors
         self.codec = Codec(sysid, compid)
         self.mav = self.codec.mav
         self.step_index = 0
@@ -93,6 +91,7 @@ class Engine:
             self.streams[msg_id] = _Stream(iv, iv if iv else math.inf)
         self._next_any_s = 0.0
         self._act = Actuation()
+        self._act_t_s = 0.0
         self._obs: Observation | None = None
         self._snapshot = (0, self.plant.x, self.plant.landed, self._act)
 
@@ -150,7 +149,13 @@ class Engine:
     def step(self) -> None:
         """One physics step from t to t + dt, then the telemetry due at t + dt."""
         t = self.t_s
-        act = self.autopilot.update(self.plant.x, self.plant.landed, t)
+        parts = self.parts
+        if parts.control_steps == 1 or self.step_index % parts.control_steps == 0:
+            x = parts.sensors.control_state(self.plant.x, t) if parts.estimates else self.plant.x
+            act = self.autopilot.update(x, self.plant.landed, t)
+            self._act_t_s = t
+        else:  # between the autopilot's loop ticks its outputs hold
+            act = dataclasses.replace(self._act, applied=None)
         self._act = act
         self.drain_events()  # a mode change shows in a heartbeat before anything sent in the new mode
         self._setpoint_streams(act, t)
@@ -176,7 +181,8 @@ class Engine:
         if msg_id in STREAMS:
             return STREAMS[msg_id][1](self.mav, self.observation(), self.home, self.status())
         if msg_id == ID_ATTITUDE_TARGET:
-            return self._attitude_target(self.t_s, self._act.q_sp, self._act.rates_sp, self._act.thrust, 0)
+            t = self._act_t_s if self.parts.periodic_attitude_target else self.t_s
+            return self._attitude_target(t, self._act.q_sp, self._act.rates_sp, self._act.thrust, 0)
         if msg_id == ID_ACTUATOR_CONTROL_TARGET:
             a = self._act
             return self._actuator_target(self.t_s, (*a.torque, a.thrust))
@@ -205,7 +211,7 @@ class Engine:
             st = self.streams[msg_id]
             if st.interval_s is None:
                 continue
-            if isinstance(target, kind):
+            if isinstance(target, kind) and not (kind is AttitudeTarget and self.parts.periodic_attitude_target):
                 if act.applied is not None and t - st.last_sent_s + EPS_S >= st.interval_s:
                     self._echo(act.applied)
                     st.last_sent_s = t
@@ -249,7 +255,7 @@ class Engine:
         elif interval_us == 0:
             st.interval_s = self.default_interval_s(msg_id)
         else:
-            st.interval_s = max(interval_us * 1e-6, self.dt_s)
+            st.interval_s = max(interval_us * 1e-6, self.parts.min_interval_s.get(msg_id, self.dt_s * self.parts.control_steps))
         st.next_due_s = next_multiple(self.t_s, st.interval_s) if st.interval_s else math.inf
         st.last_sent_s = -math.inf
         self._next_any_s = min(self._next_any_s, st.next_due_s)

@@ -21,6 +21,17 @@ GRAVITY_M_S2 = 9.80665
 NOISE_PROFILE = {"noise_pos_m": 0.01, "noise_vel_m_s": 0.02, "noise_att_rad": 0.002, "noise_rate_rad_s": 0.005}
 
 
+# Plant of each vehicle profile (VehicleParams fields); "ideal" is the seed's vehicle (the defaults).
+PROFILE_PLANTS: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    # PX4 v1.14 SIH sihsim_quadx: SIH_MASS, SIH_IXX/IYY/IZZ, 4 x SIH_T_MAX 5 N, roll/pitch torque
+    # 2 x SIH_L_ROLL x SIH_T_MAX, yaw 2 x SIH_Q_MAX, SIH_T_TAU, SIH_KDV, SIH_KDW
+    "px4": {"mass_kg": 1.0, "inertia_kgm2": (0.025, 0.025, 0.030), "arm_length_m": 0.2, "max_thrust_n": 20.0,
+            "max_torque_nm": (2.0, 2.0, 0.2), "motor_tau_s": 0.05, "drag_linear_n_s_m": 1.0,
+            "drag_angular_nm_s_rad": 0.025},
+}
+
+
 class ConfigError(ValueError):
     """A bad parameter value or configuration file (the CLI prints it as one line, exit 2)."""
 
@@ -54,8 +65,11 @@ class VehicleParams:
     noise_rate_rad_s: float = 0.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gravity_m_s2: float = GRAVITY_M_S2
+    profile: str = "ideal"  # vehicle and autopilot model: "ideal" (the seed's) or "px4" (PX4 v1.14 + SIH)
 
     def __post_init__(self) -> None:
+        if self.profile not in PROFILE_PLANTS:
+            raise ConfigError(f"unknown profile {self.profile!r} (choose from {', '.join(PROFILE_PLANTS)})")
         for name in ("inertia_kgm2", "max_torque_nm", "wind_ned_m_s"):
             object.__setattr__(self, name, _vec(getattr(self, name), 3, name))
         positive = ("mass_kg", "max_thrust_n", "gravity_m_s2")
@@ -89,9 +103,18 @@ class VehicleParams:
         return dataclasses.replace(self, **changes)
 
     @classmethod
+    def for_profile(cls, name: str) -> "VehicleParams":
+        """The plant of profile ``name`` ("ideal" or "px4")."""
+        if name not in PROFILE_PLANTS:
+            raise ConfigError(f"unknown profile {name!r} (choose from {', '.join(PROFILE_PLANTS)})")
+        return cls(**PROFILE_PLANTS[name], profile=name)
+
+    @classmethod
     def from_mapping(cls, data: Mapping[str, Any], base: "VehicleParams | None" = None) -> "VehicleParams":
         """Parameters from a dict of field names (e.g. a TOML table); ``noise`` = level of NOISE_PROFILE."""
         data = dict(data)
+        if base is None and "profile" in data:
+            base = cls.for_profile(str(data["profile"]))
         changes: dict[str, Any] = {}
         if "noise" in data:
             level = float(data.pop("noise"))
@@ -154,6 +177,9 @@ def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
         default = getattr(VehicleParams(), field)
         group.add_argument(flag, dest=field, nargs=nargs, type=_finite, default=None, metavar=metavars.get(field, "X"),
                            help=f"{text}; default {default}")
+    group.add_argument("--profile", choices=tuple(PROFILE_PLANTS), default=None,
+                       help="vehicle and autopilot: ideal (the seed's quadrotor, default) or px4 (PX4 v1.14 SITL "
+                       "with SIH: its plant, controllers, estimates and streams); the other flags compose with it")
     group.add_argument("--noise", dest="noise", type=_finite, default=None,
                        help="noise level scaling the profile " + ", ".join(f"{k}={v}" for k, v in NOISE_PROFILE.items())
                        + " (the specific --noise-* flags win)")
