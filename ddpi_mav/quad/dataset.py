@@ -178,6 +178,9 @@ def _applied_inputs(log: FlightLog) -> tuple[Inputs, Inputs | None, list[str]]:
         raise LogFormatError(f"{log.path}: no set-points in the log (/ddpi/setpoint is missing or empty)")
     actuator = bool(np.any(np.asarray(sp["kind"], object) == "actuator"))
     k = np.asarray(sp["kind"], object) == ("actuator" if actuator else "attitude")
+    if np.count_nonzero(k) < 2:
+        raise LogFormatError(f"{log.path}: no attitude or actuator set-points (position targets only: the autopilot "
+                             f"closed the loops, e.g. `fly --policy autopilot`), nothing to train from")
     t_sp, thr = np.asarray(sp["t_boot_s"], float)[k], np.asarray(sp["thrust"], float)[k]
     tq = np.asarray(sp["torque"], float)[k] if actuator else None
     name = "ACTUATOR_CONTROL_TARGET" if actuator else "ATTITUDE_TARGET"

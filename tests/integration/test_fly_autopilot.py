@@ -90,3 +90,10 @@ def test_policy_autopilot_with_torque_inner_loop_is_a_usage_error(tmp_path, caps
     code = cli.main(["fly", "--policy", "autopilot", "--inner", "torque", "-o", str(tmp_path / "x.mcap")])
     assert code == 2 and "--inner torque does not apply" in capsys.readouterr().err
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_train_refuses_it_in_one_line(flown, tmp_path, capsys):
+    _, out, _ = flown
+    assert cli.main(["train", str(out), "-o", str(tmp_path / "laws.json")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "position targets only" in err and not (tmp_path / "laws.json").exists()
