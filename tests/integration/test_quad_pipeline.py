@@ -25,7 +25,8 @@ def test_pipeline_torque_mode_learned_cascade_flies_and_lambda_study(tmp_path):
     assert set(nominal["checks"]) >= {"torque: learned RMS <= 5 cm", "position gains within 1e-2 of the ARE"}
     assert (tmp_path / "nominal_laws.json").exists()
     # the lambda study on the same log: the tracking error grows with lambda, flown and on the model
-    out = quad_lambda_study.run(lambdas=(0.01, 1.0), inner="torque", fly_s=15.0, work_dir=str(tmp_path / "lambda"),
+    # 8 s flights as in the pipeline above (15 s measured the same: flown RMS 0.96 vs 4.56 mm; 8 s: 1.01 vs 4.18 mm)
+    out = quad_lambda_study.run(lambdas=(0.01, 1.0), inner="torque", fly_s=8.0, work_dir=str(tmp_path / "lambda"),
                                 log=str(tmp_path / "nominal_collect_torque.mcap"))
     rows = out["rows"]
     assert [r["lambda"] for r in rows] == [0.01, 1.0]
