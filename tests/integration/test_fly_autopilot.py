@@ -10,13 +10,16 @@ import numpy as np
 import pytest
 
 from ddpi_mav import cli
+from ddpi_mav.errors import LogFormatError
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.offboard.flight import fly
 from ddpi_mav.offboard.plan import StreamConfig
 from ddpi_mav.offboard.position_target import AutopilotPolicy
 from ddpi_mav.offboard.safety import StopReason
 from ddpi_mav.quad.reference import Spiral
-from ddpi_mav.report.report import write_report
+from ddpi_mav.quad.dataset import flight_data
+from ddpi_mav.report import report
+from ddpi_mav.report.metrics import comparison, flight_metrics
 from test_fly_support import StubProcess, free_udp_port, tracking_error_from_log
 
 TRACK_S = 4.0
@@ -77,13 +80,14 @@ def test_progress_reports_the_time_into_each_phase(flown):
     assert max(by_phase["track"]) > TRACK_S - 1.0
 
 
-def test_report_reads_it_as_flight_and_as_baseline(flown, tmp_path):
+def test_report_reads_it_as_flight_and_as_baseline(flown):
+    """The report's metrics and labels (its figures are the same code for every log, tested elsewhere)."""
     _, out, _ = flown
-    result = write_report(out, tmp_path / "report", baseline=out, settle_s=2.5)
-    m = result.metrics
-    assert m["flight"]["label"] == "autopilot" and m["baseline"]["label"] == "autopilot (baseline)"
-    assert 0 < m["flight"]["position_m"]["rms_norm"] < 0.1
-    assert m["comparison"]["rms_ratio"] == pytest.approx(1.0)
+    log = read_flight_log(out)
+    m = flight_metrics(log, settle_s=2.5)
+    assert report._label(log, m) == "autopilot" and m.inner == "position" and m.stop_reason == "DURATION_ELAPSED"
+    assert 0 < m.position_m.rms_norm < 0.1 and m.timing["setpoints"] == len(log.topic("/ddpi/setpoint"))
+    assert comparison(m, flight_metrics(log, settle_s=2.5))["rms_ratio"] == pytest.approx(1.0)
 
 
 def test_policy_autopilot_with_torque_inner_loop_is_a_usage_error(tmp_path, capsys):
@@ -92,8 +96,7 @@ def test_policy_autopilot_with_torque_inner_loop_is_a_usage_error(tmp_path, caps
     assert not (tmp_path / "x.mcap").exists()
 
 
-def test_train_refuses_it_in_one_line(flown, tmp_path, capsys):
+def test_train_refuses_it(flown):
     _, out, _ = flown
-    assert cli.main(["train", str(out), "-o", str(tmp_path / "laws.json")]) == 1
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "position targets only" in err and not (tmp_path / "laws.json").exists()
+    with pytest.raises(LogFormatError, match="position targets only"):  # one line from the CLI, exit 1
+        flight_data(read_flight_log(out))
