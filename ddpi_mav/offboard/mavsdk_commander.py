@@ -34,7 +34,7 @@ import math
 from typing import Any
 
 from mavsdk import log_subscribe
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync
@@ -102,7 +102,7 @@ def position_call(offboard: Any, setpoint: SetpointSample) -> Any:
 
 
 class MavsdkCommander:
-    """Commands through MAVSDK (as a ground station, ids 245/190) bridged onto ``vehicle``'s link."""
+    """Commands through MAVSDK (with the companion's own ids, so replies find it) bridged onto ``vehicle``'s link."""
 
     name = "mavsdk"
 
@@ -122,7 +122,8 @@ class MavsdkCommander:
         """Create MAVSDK on ``raw://``, start the bridge and wait for the autopilot (NoHeartbeatError)."""
         log_subscribe(_quiet)
         loop = asyncio.get_running_loop()
-        self._mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        mav = self.vehicle.codec.mav  # MAVSDK speaks with the companion's ids: the bridge re-frames with them
+        self._mavsdk = Mavsdk(Configuration.create_manual(mav.srcSystem, mav.srcComponent, False))
         await self._mavsdk.add_any_connection("raw://")
         self._mavsdk._mavsdk.subscribe_raw_bytes_to_be_sent(
             lambda data: loop.call_soon_threadsafe(self._to_vehicle, data))
