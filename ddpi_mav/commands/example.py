@@ -46,6 +46,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=_number(0, cast=int), default=0, help="random seed of the exploration and jitter (default 0)")
     parser.add_argument("--exploration", type=_number(0.0), default=1.0,
                         help="amplitude of each of the 20 exploration sines (default 1; 0 = none, refused)")
+    parser.add_argument("--noise-pos", type=_number(0.0), default=0.0,
+                        help="measurement noise on the logged x1 (position-like), sigma relative to its RMS (default 0)")
+    parser.add_argument("--noise-vel", type=_number(0.0), default=0.0,
+                        help="measurement noise on the logged x2 (velocity-like), sigma relative to its RMS (default 0)")
+    parser.add_argument("--estimator", choices=["ols", "iv"], default="ols",
+                        help="least squares (ols, default) or instrumental variables (iv: consistent under measurement "
+                             "noise; by default 20-interval windows every interval)")
+    parser.add_argument("--window-samples", type=_number(1, cast=int), default=None,
+                        help="integration window in sample intervals (default 1 for ols, 20 for iv)")
+    parser.add_argument("--stride-samples", type=_number(1, cast=int), default=None,
+                        help="window spacing in sample intervals (default: the window for ols, 1 for iv)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the tables")
 
 
@@ -55,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     rate = args.rate_hz if args.rate_hz is not None else DEFAULT_RATE_HZ[args.which]
     runner = run_linear if args.which == "linear" else run_nonlinear
     result = runner(rate_hz=rate, jitter=args.jitter, lam=args.lam, duration_s=args.duration_s, seed=args.seed,
-                    exploration=args.exploration)
+                    exploration=args.exploration, noise_pos=args.noise_pos, noise_vel=args.noise_vel,
+                    estimator=args.estimator, window_samples=args.window_samples, stride_samples=args.stride_samples)
     if args.json:
         print(json.dumps(result, allow_nan=False, default=float))
     else:
@@ -66,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
 def _header(r: dict[str, Any], title: str) -> list[str]:
     d = r["diagnostics"]
     lines = [f"{title}: {r['duration_s']:g} s at {r['rate_hz']:g} Hz (jitter +-{100 * r['jitter']:g} %), "
-             f"lambda {r['lambda']:g}, seed {r['seed']}",
+             f"lambda {r['lambda']:g}, seed {r['seed']}, measurement noise {r['noise_pos']:g} / {r['noise_vel']:g} "
+             f"of the RMS of x1 / x2",
+             f"estimator {d['estimator']}: windows of {d['window_samples'][0]} intervals every {d['stride_samples'][0]}",
              f"data: {r['samples']} samples, {d['windows']} windows, {d['unknowns']} unknowns, rank {d['rank']}, "
              f"scaled condition {d['condition']:.2e}"]
     if d["undetermined_terms"]:

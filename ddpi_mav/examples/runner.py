@@ -12,7 +12,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ddpi_mav.examples.plants import LinearExample, NonlinearExample
-from ddpi_mav.examples.signals import SumOfSines, sample_times
+from ddpi_mav.examples.signals import SumOfSines, measurement_noise, sample_times
 from ddpi_mav.examples.simulate import closed_loop, zoh_linear, zoh_nonlinear
 from ddpi_mav.learn import (PolicyIterationTrainer, PolynomialBasis, Trajectory, discounted_lqr, lambda_bound,
                             linear_gain, quadratic_matrix, tracking_system)
@@ -23,9 +23,17 @@ N_SINES, SINE_AMPLITUDE, OMEGA_MAX = 20, 1.0, 20.0
 VAR_NAMES = ["e1", "e2", "xd1", "xd2"]
 
 
+#: default estimator settings per estimator (the trainer's hyper-parameters; see docs/estimators.md)
+ESTIMATOR_DEFAULTS: dict[str, dict[str, Any]] = {"ols": {}, "iv": {"window_samples": 20, "stride_samples": 1}}
+
+
 def _collect(rate_hz: float, jitter: float, duration_s: float, seed: int, amplitude: float, reference,
-             simulate) -> Trajectory:
-    """Behaviour data: u_k = -KP e1 - KD e2 + exploration(t_k), held until the next sample."""
+             simulate, meas_noise: tuple[float, float] = (0.0, 0.0)) -> Trajectory:
+    """Behaviour data: u_k = -KP e1 - KD e2 + exploration(t_k), held until the next sample.
+
+    ``meas_noise`` (position-like, velocity-like) adds white measurement noise to the logged states
+    only, sigma relative to each state's RMS (the behaviour controller saw the true state).
+    """
     t = sample_times(duration_s, rate_hz, jitter, seed)
     xd = reference(t)
     noise = SumOfSines.random(N_SINES, amplitude, OMEGA_MAX, 1, seed + 1)(t)[:, 0]
@@ -35,15 +43,25 @@ def _collect(rate_hz: float, jitter: float, duration_s: float, seed: int, amplit
         return np.array([-KP * e[0] - KD * e[1] + noise[k]])
 
     x, u = simulate(t, controller)
+    if any(meas_noise):
+        x = x + measurement_noise(x, meas_noise, seed + 2)
     return Trajectory(t, np.hstack([x - xd, xd]), u)
 
 
-def _trainer(critic: PolynomialBasis, actor: PolynomialBasis, q_e: float, lam: float) -> PolicyIterationTrainer:
+def _trainer(critic: PolynomialBasis, actor: PolynomialBasis, q_e: float, lam: float, rate_hz: float,
+             estimator: str = "ols", window_samples: int | None = None, stride_samples: int | None = None,
+             ) -> PolicyIterationTrainer:
+    """The trainer; windows and stride in sample intervals at ``rate_hz`` (None: the estimator's default)."""
     Q = np.zeros((4, 4))
     Q[:2, :2] = q_e * np.eye(2)
     W0 = np.zeros((actor.n_features, 1))
     W0[0, 0], W0[1, 0] = -KP, -KD  # the actor's first terms are e1, e2
-    return PolicyIterationTrainer(Q, np.eye(1), lam, critic, actor, W0, tol=1e-10, max_iter=100, var_names=VAR_NAMES)
+    defaults = ESTIMATOR_DEFAULTS[estimator]
+    window = window_samples if window_samples is not None else defaults.get("window_samples")
+    stride = stride_samples if stride_samples is not None else defaults.get("stride_samples")
+    return PolicyIterationTrainer(Q, np.eye(1), lam, critic, actor, W0, tol=1e-10, max_iter=100, var_names=VAR_NAMES,
+                                  window_s=None if window is None else window / rate_hz,
+                                  stride_s=None if stride is None else stride / rate_hz, estimator=estimator)
 
 
 def _summary(trainer: PolicyIterationTrainer, traj: Trajectory, settings: dict[str, Any]) -> dict[str, Any]:
@@ -53,7 +71,8 @@ def _summary(trainer: PolicyIterationTrainer, traj: Trajectory, settings: dict[s
         "stop_reason": trainer.stop_reason_,
         "history": [{"iteration": h["iteration"], "weight_change": h["weight_change"], "residual": h["residual"]}
                     for h in trainer.history_],
-        "diagnostics": {k: d[k] for k in ("windows", "unknowns", "rank", "condition", "undetermined_terms", "excitation")},
+        "diagnostics": {k: d[k] for k in ("windows", "unknowns", "rank", "condition", "undetermined_terms", "excitation",
+                                          "estimator", "window_samples", "stride_samples")},
     }
 
 
@@ -74,16 +93,19 @@ def linear_tracking(K: np.ndarray, ex: LinearExample, t_end_s: float = 20.0, dt_
 
 
 def run_linear(rate_hz: float = 1000.0, jitter: float = 0.0, lam: float = 0.01, duration_s: float = 20.0,
-               seed: int = 0, exploration: float = SINE_AMPLITUDE, settle_s: float = 10.0) -> dict[str, Any]:
+               seed: int = 0, exploration: float = SINE_AMPLITUDE, settle_s: float = 10.0,
+               noise_pos: float = 0.0, noise_vel: float = 0.0, **estimator: Any) -> dict[str, Any]:
     """Seed §2.3.1 with the ALGORITHM §4.1 settings: learned vs discounted-ARE P and K, errors, tracking.
 
     ``exploration`` is the amplitude of each of the 20 sines; 0 makes the trainer refuse the data.
+    ``noise_pos`` / ``noise_vel``: measurement noise on the logged x1 / x2 relative to their RMS.
+    ``estimator`` keywords: ``estimator`` ("ols" | "iv"), ``window_samples``, ``stride_samples``.
     """
     ex = LinearExample()
     traj = _collect(rate_hz, jitter, duration_s, seed, exploration, ex.reference,
-                    lambda t, c: zoh_linear(ex.A, ex.B, ex.x0, t, c))
+                    lambda t, c: zoh_linear(ex.A, ex.B, ex.x0, t, c), (noise_pos, noise_vel))
     critic, actor = PolynomialBasis(4, (2,)), PolynomialBasis(4, (1,))
-    trainer = _trainer(critic, actor, ex.q_e, lam).fit(traj)
+    trainer = _trainer(critic, actor, ex.q_e, lam, rate_hz, **estimator).fit(traj)
     A_aug, B_aug, Q_aug = tracking_system(ex.A, ex.B, ex.Ad, ex.q_e * np.eye(2))
     K_star, P_star = discounted_lqr(A_aug, B_aug, Q_aug, ex.r * np.eye(1), lam)
     P = quadratic_matrix(critic, trainer.critic_weights_)
@@ -92,11 +114,13 @@ def run_linear(rate_hz: float = 1000.0, jitter: float = 0.0, lam: float = 0.01, 
     _, e_star = linear_tracking(K_star, ex)
     after = t >= settle_s
     out = _summary(trainer, traj, {"example": "linear", "rate_hz": rate_hz, "jitter": jitter, "lambda": lam,
-                                   "duration_s": duration_s, "seed": seed, "exploration": exploration})
+                                   "duration_s": duration_s, "seed": seed, "exploration": exploration,
+                                   "noise_pos": noise_pos, "noise_vel": noise_vel})
     out.update({
         "P_learned": P.tolist(), "P_model": P_star.tolist(), "K_learned": K.tolist(), "K_model": K_star.tolist(),
         "errors": {"K": _rel(K, K_star), "K_feedback": _rel(K[:, :2], K_star[:, :2]),
-                   "P": _rel(P, P_star), "P_feedback": _rel(P[:2, :2], P_star[:2, :2])},
+                   "P": _rel(P, P_star), "P_feedback": _rel(P[:2, :2], P_star[:2, :2]),
+                   "P_error_rows": _rel(P[:2], P_star[:2])},
         "tracking": {"settle_s": settle_s, "e1_bound_learned": float(np.abs(e[after, 0]).max()),
                      "e1_bound_model": float(np.abs(e_star[after, 0]).max())},
         "lambda_bound": lambda_bound(ex.B, ex.r * np.eye(1), ex.q_e * np.eye(2)),
@@ -111,19 +135,24 @@ def nonlinear_critic() -> PolynomialBasis:
 
 def run_nonlinear(rate_hz: float = 100.0, jitter: float = 0.0, lam: float = 0.01, duration_s: float = 20.0,
                   seed: int = 0, exploration: float = SINE_AMPLITUDE, t_end_s: float = 12.0,
-                  settle_s: float = 4.0) -> dict[str, Any]:
-    """Seed §2.3.2: learn, then fly the learned policy on the true plant from the seed's initial state."""
+                  settle_s: float = 4.0, noise_pos: float = 0.0, noise_vel: float = 0.0,
+                  **estimator: Any) -> dict[str, Any]:
+    """Seed §2.3.2: learn, then fly the learned policy on the true plant from the seed's initial state.
+
+    Noise and ``estimator`` keywords as :func:`run_linear`.
+    """
     ex = NonlinearExample()
     traj = _collect(rate_hz, jitter, duration_s, seed, exploration, ex.reference,
-                    lambda t, c: zoh_nonlinear(ex.rhs, ex.x0, t, c))
+                    lambda t, c: zoh_nonlinear(ex.rhs, ex.x0, t, c), (noise_pos, noise_vel))
     critic, actor = nonlinear_critic(), PolynomialBasis(4, (1, 2, 3))
-    trainer = _trainer(critic, actor, ex.q_e, lam).fit(traj)
+    trainer = _trainer(critic, actor, ex.q_e, lam, rate_hz, **estimator).fit(traj)
     t = np.linspace(0.0, t_end_s, int(round(t_end_s * 10)) + 1)
     e = np.linalg.norm(closed_loop(ex.f, ex.g, trainer.policy, ex.reference, ex.x0, t) - ex.reference(t), axis=1)
     pd = lambda X: -KP * X[:, :1] - KD * X[:, 1:2]  # noqa: E731  the behaviour policy without exploration
     e_pd = np.linalg.norm(closed_loop(ex.f, ex.g, pd, ex.reference, ex.x0, t) - ex.reference(t), axis=1)
     out = _summary(trainer, traj, {"example": "nonlinear", "rate_hz": rate_hz, "jitter": jitter, "lambda": lam,
-                                   "duration_s": duration_s, "seed": seed, "exploration": exploration})
+                                   "duration_s": duration_s, "seed": seed, "exploration": exploration,
+                                   "noise_pos": noise_pos, "noise_vel": noise_vel})
     out.update({
         "feedback_gain_on_reference": effective_gain(trainer, ex).tolist(),
         "tracking": {"t_s": t[::10].tolist(), "e_norm_learned": e[::10].tolist(), "e_norm_pd": e_pd[::10].tolist(),

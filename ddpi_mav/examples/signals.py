@@ -45,3 +45,10 @@ class SumOfSines:
         for j in range(self.amplitude.shape[1]):  # one sine at a time: memory O(N m)
             out += self.amplitude[:, j] * np.sin(t[:, None] * self.omega_rad_s[:, j] + self.phase_rad[:, j])
         return out
+
+
+def measurement_noise(x: ArrayLike, relative_sigma: ArrayLike, seed: int = 0) -> FloatArray:
+    """White Gaussian noise for logged states x (N, n): column j has sigma ``relative_sigma[j] * RMS(x[:, j])``."""
+    x = np.asarray(x, dtype=float)
+    sigma = np.asarray(relative_sigma, dtype=float) * np.sqrt(np.mean(x**2, axis=0))
+    return np.random.default_rng(seed).normal(size=x.shape) * sigma

@@ -11,7 +11,9 @@ linear combination of window moments that do not depend on the iteration (nor on
 State integrals use the trapezoid rule on the logged time stamps, interval by interval; the
 input is the zero-order hold ``u[k]`` on ``[t[k], t[k+1])``. The stacked moment matrix is
 compressed once by a streaming (chunked) Householder QR: only its small triangular factor is
-kept, so memory and the cost of each iteration do not grow with the log.
+kept, so memory and the cost of each iteration do not grow with the log. With instrumental
+variables (``estimator="iv"``) the kept factor is the moment matrix projected on the instruments
+(:mod:`ddpi_mav.learn.estimators`), of the same small size.
 """
 
 from __future__ import annotations
@@ -21,10 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg.lapack import dgeqrt
 
 from ddpi_mav.errors import DataError
 from ddpi_mav.learn.basis import PolynomialBasis
+from ddpi_mav.learn.estimators import InstrumentedQR, InstrumentSummary, StreamingQR
 
 FloatArray = NDArray[np.float64]
 PolicyFn = Callable[[FloatArray], FloatArray]
@@ -155,7 +157,7 @@ class MomentLayout:
 
     @property
     def slices(self) -> dict[str, slice]:
-        sizes = [("dphi", self.l_phi), ("mono", self.monomials.n_features), ("N", self.l_psi * self.m)]
+        sizes = [("dphi", self.l_phi), ("mono", self.monomials.n_features), ("N", self.l_psi * self.m), ("dur", 1)]
         if self.with_u0:
             sizes += [("N0", self.l_psi * self.m), ("r0", 1)]
         out, start = {}, 0
@@ -176,24 +178,30 @@ class MomentLayout:
         """``int psi psi'`` over the data from the summed moment rows."""
         return total[self.slices["mono"]][self.pair_index]
 
-    def design_map(self, W: FloatArray | None, R: FloatArray, discount: float) -> FloatArray:
+    def design_map(self, W: FloatArray | None, R: FloatArray, discount: float, offset: bool = False) -> FloatArray:
         """Map ``T`` with ``[Lambda | Upsilon] = M @ T`` for the iteration with actor weights ``W``.
 
         ``W=None`` is the callable initial policy (its ``N0``/``r0`` moments). Unknowns are
         ``[w_V, W_u.ravel()]`` with ``W_u`` (l_psi, m) row-major; the equation of window k is
         ``(dphi - lambda int phi) w_V - 2 sum int psi' W_u R (u_i - u) = -int (X'QX + u_i'R u_i)``.
+        ``offset`` adds one unknown ``c`` (column: the window duration), the constant rate at which
+        noise of covariance ``Sigma`` biases every window (``E[phi(x + n)] = phi(x) + Sigma`` for
+        quadratic terms); ``T`` then has ``p + 2`` columns.
         """
         sl, l_phi, l, m = self.slices, self.l_phi, self.l_psi, self.m
         p = self.n_unknowns
         mono = sl["mono"].start
-        T = np.zeros((self.n_moments, p + 1))
+        T = np.zeros((self.n_moments, p + 1 + int(offset)))
+        if offset:
+            T[sl["dur"], p] = 1.0
+            p += 1
         T[sl["dphi"], :l_phi] = np.eye(l_phi)
         T[mono + self.phi_index, np.arange(l_phi)] -= discount
         twoR = np.kron(np.eye(l), 2.0 * R)
-        T[sl["N"], l_phi:p] = twoR
+        T[sl["N"], l_phi : l_phi + l * m] = twoR
         T[sl["mono"], p] = -self.q_coef
         if W is None:
-            T[sl["N0"], l_phi:p] = -twoR
+            T[sl["N0"], l_phi : l_phi + l * m] = -twoR
             T[sl["r0"], p] = -1.0
             return T
         rows = np.broadcast_to((mono + self.pair_index)[:, :, None], (l, l, m))
@@ -215,29 +223,9 @@ class Moments:
     window_samples: list[int]
     stride_samples: list[int]
     excitation_ratio: FloatArray  # (m,) per input ||u_j - best w' psi(X)|| / ||u_j|| over the samples
-
-
-class _StreamingQR:
-    """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR)."""
-
-    def __init__(self, n_cols: int) -> None:
-        self.R = np.zeros((0, n_cols))
-
-    def add(self, rows: FloatArray) -> None:
-        if rows.shape[0]:
-            n = rows.shape[1]
-            stacked = np.asfortranarray(np.vstack([self.R, rows]))
-            nb = max(1, min(32, n, stacked.shape[0]))
-            factored, _, info = dgeqrt(nb, stacked, overwrite_a=1)  # compact-WY Householder QR
-            if info != 0:
-                raise RuntimeError(f"LAPACK dgeqrt failed (info {info})")
-            self.R = np.triu(factored[:n])
-
-    def factor(self) -> FloatArray:
-        n = self.R.shape[1]
-        out = np.zeros((n, n))
-        out[: self.R.shape[0]] = self.R
-        return out
+    estimator: str = "ols"
+    instruments: InstrumentSummary | None = None  # "iv": instrument count, rank, scaled condition
+    lag_samples: list[int] = field(default_factory=list)  # "iv": instrument window start, samples before
 
 
 def _trapz_intervals(values: FloatArray, h: FloatArray) -> FloatArray:
@@ -282,6 +270,7 @@ def _chunk_rows(
     rows[:, sl["dphi"]] = F[s0 + window][:, lay.phi_index] - F[s0][:, lay.phi_index]
     rows[:, sl["mono"]] = _window_sum(_trapz_intervals(F, h), s0, window)
     rows[:, sl["N"]] = _window_sum(held, s0, window)
+    rows[:, sl["dur"]] = _window_sum(h[:, None], s0, window)
     if u0 is not None:
         u0x = np.asarray(u0(X), dtype=float).reshape(len(X), lay.m)
         extra = np.hstack([(psi[:, :, None] * u0x[:, None, :]).reshape(len(X), -1), np.sum((u0x @ R) * u0x, axis=1)[:, None]])
@@ -292,30 +281,42 @@ def _chunk_rows(
 def compute_moments(
     trajectories: Sequence[Trajectory], critic: PolynomialBasis, actor: PolynomialBasis,
     Q: FloatArray, R: FloatArray, window_s: float | None = None, stride_s: float | None = None,
-    initial_policy: PolicyFn | None = None,
+    initial_policy: PolicyFn | None = None, estimator: str = "ols", iv_lag_s: float | None = None,
 ) -> Moments:
-    """Window moments of every trajectory, compressed by a streaming QR (windows never span two runs)."""
+    """Window moments of every trajectory, compressed by a streaming QR (windows never span two runs).
+
+    ``estimator="iv"``: the instruments of a window are the moment row of the window of the same
+    length that ends ``iv_lag_s`` (rounded to hold intervals, None = 1) before it starts, so they
+    share no sample with it; windows without such a predecessor in their run are left out.
+    """
     m = trajectories[0].n_inputs
     lay = MomentLayout.build(critic, actor, Q, m, initial_policy is not None)
-    moment_qr = _StreamingQR(lay.n_moments)
-    excite_qr = _StreamingQR(actor.n_features + m)
+    iv = estimator == "iv"
+    moment_qr = InstrumentedQR(lay.n_moments, lay.n_moments) if iv else StreamingQR(lay.n_moments)
+    excite_qr = StreamingQR(actor.n_features + m)
     total = np.zeros(lay.n_moments)
     u_energy = 0.0
     n_windows = n_samples = 0
-    wins, strides = [], []
+    wins, strides, lags = [], [], []
     for traj in trajectories:
         window = samples_for(traj, window_s)
         stride = samples_for(traj, stride_s) if stride_s is not None else window
+        lag = window + samples_for(traj, iv_lag_s) if iv else 0
         wins.append(window)
         strides.append(stride)
+        lags.append(lag)
         starts = window_starts(traj.n_samples, window, stride)
+        starts = starts[starts >= lag]
         n_samples += traj.n_samples
         per_chunk = max(1, min(CHUNK_WINDOWS, CHUNK_SAMPLES // stride))
         for c0 in range(0, len(starts), per_chunk):
             chunk = starts[c0 : c0 + per_chunk]
             a, b = int(chunk[0]), int(chunk[-1]) + window
             rows, psi, u = _chunk_rows(traj, a, b, chunk, window, lay, actor, R, initial_policy)
-            moment_qr.add(rows)
+            if iv:
+                moment_qr.add(_chunk_rows(traj, a - lag, b - lag, chunk - lag, window, lay, actor, R, initial_policy)[0], rows)
+            else:
+                moment_qr.add(rows)
             total += rows.sum(axis=0)
             n_windows += rows.shape[0]
             keep = slice(0, min(len(u), stride * len(chunk)))
@@ -324,4 +325,5 @@ def compute_moments(
     l = actor.n_features
     resid = np.linalg.norm(excite_qr.factor()[l:, l:], axis=0)  # per input: part not a function W' psi(X)
     ratio = np.where(u_energy > 0, resid / np.sqrt(np.maximum(u_energy, 1e-300)), 0.0)
-    return Moments(lay, moment_qr.factor(), total, n_windows, n_samples, wins, strides, ratio)
+    factor, summary = moment_qr.factor() if iv else (moment_qr.factor(), None)
+    return Moments(lay, factor, total, n_windows, n_samples, wins, strides, ratio, estimator, summary, lags)

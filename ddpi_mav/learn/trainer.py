@@ -26,6 +26,7 @@ from scipy.linalg import svd
 
 from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
 from ddpi_mav.learn.basis import PolynomialBasis
+from ddpi_mav.learn.estimators import ESTIMATORS
 from ddpi_mav.learn.moments import MomentLayout, Moments, Trajectory, compute_moments
 
 FloatArray = NDArray[np.float64]
@@ -59,6 +60,8 @@ def _svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
 
 def _solve(Rm: FloatArray, T: FloatArray, rank_rtol: float) -> _Solution:
     """Column-scaled, truncated-SVD least squares of ``min ||Rm T[:, :p] theta - Rm T[:, p]||``."""
+    if Rm.shape[0] < T.shape[1] - 1:  # fewer (instrument) rows than unknowns: zero rows keep the null space in the SVD
+        Rm = np.vstack([Rm, np.zeros((T.shape[1] - 1 - Rm.shape[0], Rm.shape[1]))])
     A = Rm @ T[:, :-1]
     b = Rm @ T[:, -1]
     norms = np.linalg.norm(A, axis=0)
@@ -83,14 +86,15 @@ def policy_effect(sol: _Solution, G: FloatArray, l_phi: int, m: int) -> float:
     (``G = int psi psi'`` over the data): ~0 when the direction only mixes basis terms that are
     dependent on the data (harmless), O(1) when the data leave the policy itself undetermined.
     """
-    Z = sol.null_scaled[l_phi:]
+    n_actor = G.shape[0] * m
+    Z = sol.null_scaled[l_phi : l_phi + n_actor]
     if Z.size == 0:
         return 0.0
     _, sig, Vt = np.linalg.svd(Z, full_matrices=False)
     keep = sig > 1e-6
     if not np.any(keep):
         return 0.0
-    theta = (Z @ Vt[keep].T) / sol.scale[l_phi:, None]
+    theta = (Z @ Vt[keep].T) / sol.scale[l_phi : l_phi + n_actor, None]
     Wd = theta.reshape(G.shape[0], m, -1)
     A_e = np.einsum("ajd,ab,bje->de", Wd, G, Wd)
     B_e = np.einsum("ajd,a,aje->de", Wd, np.diag(G), Wd)
@@ -130,6 +134,21 @@ class PolicyIterationTrainer:
     rank_rtol : scaled singular values below ``rank_rtol * s_max`` are undetermined (condition limit 1/rank_rtol).
     var_names : names of the state variables for diagnostics (default x1..xn).
     on_iteration : optional ``callback(iteration, weight_change, residual)`` after every iteration.
+    estimator : ``"ols"`` (default) least squares on the window equations; ``"iv"`` instrumental
+        variables (two-stage least squares), consistent when the logged states carry measurement
+        noise (errors in variables: ordinary least squares is then biased, also because
+        ``E[phi(x + n)] = phi(x) + Sigma`` for a quadratic critic). The instruments of a window are
+        the moments of the window of the same length ending ``iv_lag_s`` before it starts (correlated
+        with the signal, independent of the noise inside the window when the noise is white over
+        ``iv_lag_s``; the noise may also act through the behaviour controller). Use it with long,
+        overlapping windows: e.g. ``window_s`` = 10-20 hold intervals and ``stride_s`` = one interval
+        (measured on the seed's linear example, docs/estimators.md). Costs per iteration as ``"ols"``.
+    iv_lag_s : ``"iv"``: gap between the instrument window's end and the window's start, seconds
+        (rounded to hold intervals; None = one interval). Make it longer than the noise's correlation time.
+    iv_offset : ``"iv"``: add one unknown, the constant rate at which the noise biases each window
+        (its column is the window duration; reported as ``diagnostics_["noise_offset"]``). Along a
+        single periodic reference it is confounded with a critic term constant on that reference
+        (e.g. the oscillator energy): that term is then reported undetermined, the policy is not affected.
 
     Attributes (after fit)
     ----------------------
@@ -142,7 +161,9 @@ class PolicyIterationTrainer:
     diagnostics_ : ``windows``, ``unknowns``, ``rank``, ``condition`` (column-scaled, determined
         directions), ``condition_full``, ``undetermined_terms`` (names like ``"V:e1*xd2"``,
         ``"u2:xd1"``), ``excitation`` (per input, the fraction not explained by ``W' psi(X)``),
-        ``samples``, ``trajectories``, ``window_samples`` / ``stride_samples`` (per trajectory), ...
+        ``samples``, ``trajectories``, ``window_samples`` / ``stride_samples`` (per trajectory),
+        ``estimator``; for ``"iv"`` also ``instruments``, ``instrument_rank``, ``instrument_condition``,
+        ``iv_lag_samples`` (instrument window start, samples before each window) and ``noise_offset``.
     """
 
     def __init__(
@@ -150,12 +171,14 @@ class PolicyIterationTrainer:
         initial_policy: ArrayLike | Callable[[FloatArray], FloatArray], window_s: float | None = None,
         stride_s: float | None = None, tol: float = 1e-8, max_iter: int = 50, *, patience: int = 3,
         rank_rtol: float = 1e-10, var_names: Sequence[str] | None = None,
-        on_iteration: IterationCallback | None = None,
+        on_iteration: IterationCallback | None = None, estimator: str = "ols", iv_lag_s: float | None = None,
+        iv_offset: bool = True,
     ) -> None:
         self.Q, self.R, self.discount = Q, R, discount
         self.critic, self.actor, self.initial_policy = critic, actor, initial_policy
         self.window_s, self.stride_s, self.tol, self.max_iter = window_s, stride_s, tol, max_iter
         self.patience, self.rank_rtol, self.var_names, self.on_iteration = patience, rank_rtol, var_names, on_iteration
+        self.estimator, self.iv_lag_s, self.iv_offset = estimator, iv_lag_s, iv_offset
 
     # ---------------------------------------------------------------- validation
     def _validate(self, trajectories: Sequence[Trajectory]) -> tuple[FloatArray, FloatArray, FloatArray | None]:
@@ -174,7 +197,9 @@ class PolicyIterationTrainer:
             raise ConfigError("R must be positive definite")
         if not (np.isfinite(self.discount) and self.discount >= 0):
             raise ConfigError(f"discount must be finite and >= 0, got {self.discount}")
-        for name, v in (("window_s", self.window_s), ("stride_s", self.stride_s)):
+        if self.estimator not in ESTIMATORS:
+            raise ConfigError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
+        for name, v in (("window_s", self.window_s), ("stride_s", self.stride_s), ("iv_lag_s", self.iv_lag_s)):
             if v is not None and not (np.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be positive, got {v}")
         if not (self.tol > 0 and int(self.max_iter) >= 1 and int(self.patience) >= 1 and 0 < self.rank_rtol < 1):
@@ -193,14 +218,18 @@ class PolicyIterationTrainer:
         trajs = [trajectories] if isinstance(trajectories, Trajectory) else list(trajectories)
         Q, R, W = self._validate(trajs)
         u0 = self.initial_policy if W is None else None
-        mom = compute_moments(trajs, self.critic, self.actor, Q, R, self.window_s, self.stride_s, u0)
+        mom = compute_moments(trajs, self.critic, self.actor, Q, R, self.window_s, self.stride_s, u0,
+                              self.estimator, self.iv_lag_s)
         lay = mom.layout
-        p = lay.n_unknowns
-        names = self._unknown_names(lay)
+        offset = self.estimator == "iv" and bool(self.iv_offset)
+        p = lay.n_unknowns + int(offset)
+        names = self._unknown_names(lay) + (["noise offset"] if offset else [])
         if mom.n_windows < p:
             raise InsufficientExcitationError(
                 f"fewer windows than unknowns: {mom.n_windows} windows for {p} unknowns "
-                f"({lay.l_phi} critic + {lay.l_psi * lay.m} actor weights); record more data or use shorter windows/stride")
+                f"({lay.l_phi} critic + {lay.l_psi * lay.m} actor weights{' + 1 noise offset' if offset else ''})"
+                f"{'; with instruments only windows that have a window before them count' if offset else ''}; "
+                "record more data or use shorter windows/stride")
         j = int(np.argmin(mom.excitation_ratio))
         if mom.excitation_ratio[j] < MIN_EXCITATION:
             raise InsufficientExcitationError(
@@ -212,9 +241,9 @@ class PolicyIterationTrainer:
         best, since_best, reason = np.inf, 0, "max_iter"
         w_V = np.zeros(lay.l_phi)
         for it in range(1, int(self.max_iter) + 1):
-            sol = _solve(mom.R, lay.design_map(W, R, float(self.discount)), self.rank_rtol)
+            sol = _solve(mom.R, lay.design_map(W, R, float(self.discount), offset), self.rank_rtol)
             self._check_policy(sol, G, lay, names, it)
-            w_V, W_new = sol.theta[: lay.l_phi], sol.theta[lay.l_phi :].reshape(lay.l_psi, lay.m)
+            w_V, W_new = sol.theta[: lay.l_phi], sol.theta[lay.l_phi : lay.n_unknowns].reshape(lay.l_psi, lay.m)
             change = float(np.linalg.norm(W_new - W) / max(np.linalg.norm(W_new), 1e-300)) if W is not None else float("inf")
             W = W_new
             self.history_.append({"iteration": it, "weight_change": change, "residual": sol.residual,
@@ -263,7 +292,16 @@ class PolicyIterationTrainer:
             "window_samples": mom.window_samples, "stride_samples": mom.stride_samples,
             "critic_terms": lay.l_phi, "actor_terms": lay.l_psi, "inputs": lay.m,
             "stop_reason": self.stop_reason_, "residual": self.history_[-1]["residual"],
+            "estimator": mom.estimator, **self._instrument_diagnostics(sol, mom),
         }
+
+    @staticmethod
+    def _instrument_diagnostics(sol: _Solution, mom: Moments) -> dict[str, Any]:
+        if mom.instruments is None:
+            return {}
+        iv = mom.instruments
+        return {"instruments": iv.n_instruments, "instrument_rank": iv.rank, "instrument_condition": iv.condition,
+                "iv_lag_samples": mom.lag_samples, "noise_offset": float(sol.theta[-1]) if len(sol.theta) > mom.layout.n_unknowns else 0.0}
 
     # ---------------------------------------------------------------- prediction
     def _fitted(self) -> None:

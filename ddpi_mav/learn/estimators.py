@@ -1,0 +1,83 @@
+"""Compressing the stacked moment matrix once per dataset: ordinary and instrumental-variable least squares.
+
+Every iteration's least-squares problem is ``min || F (M T theta - M t) ||`` for a fixed factor ``F``
+applied to the stacked moment matrix ``M`` (windows x moments) and the iteration's map ``T``
+(:meth:`~ddpi_mav.learn.moments.MomentLayout.design_map`). Only the small matrix ``C = F M`` is kept:
+
+- ``"ols"``: ``C = R``, the triangular factor of ``M = Q R`` (``Q' M``: plain least squares).
+- ``"iv"``: two-stage least squares with instruments ``Z`` (one row per window, correlated with the
+  signal, independent of the measurement noise inside the window): ``C = U_r' Q_z' M``, the
+  projection of ``M`` on the determined part of the range of ``Z``. One streaming QR of ``[Z | M]``
+  gives ``Q_z' M`` as its upper-right block (no normal equations); the SVD of the column-scaled
+  ``R_zz`` gives its numerical rank ``r`` and ``U_r``. The iteration then minimises
+  ``|| P_Z (Lambda theta - Upsilon) ||``, which is consistent when ``E[Z' noise] = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg.lapack import dgeqrt
+
+FloatArray = NDArray[np.float64]
+
+#: estimator names accepted by :class:`~ddpi_mav.learn.trainer.PolicyIterationTrainer`
+ESTIMATORS = ("ols", "iv")
+#: column-scaled singular values of the instruments below this fraction of the largest are dropped
+INSTRUMENT_RTOL = 1e-10
+
+
+class StreamingQR:
+    """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR)."""
+
+    def __init__(self, n_cols: int) -> None:
+        self.R = np.zeros((0, n_cols))
+
+    def add(self, rows: FloatArray) -> None:
+        if rows.shape[0]:
+            n = rows.shape[1]
+            stacked = np.asfortranarray(np.vstack([self.R, rows]))
+            nb = max(1, min(32, n, stacked.shape[0]))
+            factored, _, info = dgeqrt(nb, stacked, overwrite_a=1)  # compact-WY Householder QR
+            if info != 0:
+                raise RuntimeError(f"LAPACK dgeqrt failed (info {info})")
+            self.R = np.triu(factored[:n])
+
+    def factor(self) -> FloatArray:
+        n = self.R.shape[1]
+        out = np.zeros((n, n))
+        out[: self.R.shape[0]] = self.R
+        return out
+
+
+@dataclass(frozen=True)
+class InstrumentSummary:
+    """What the instruments determine: rank of the column-scaled instruments and their condition."""
+
+    n_instruments: int
+    rank: int
+    condition: float
+
+
+class InstrumentedQR:
+    """Streams window rows of instruments ``Z`` and moments ``M``; gives ``C = U_r' Q_z' M`` (2SLS factor)."""
+
+    def __init__(self, n_instruments: int, n_moments: int) -> None:
+        self.n_z = n_instruments
+        self.qr = StreamingQR(n_instruments + n_moments)
+
+    def add(self, Z: FloatArray, M: FloatArray) -> None:
+        self.qr.add(np.hstack([Z, M]))
+
+    def factor(self, rtol: float = INSTRUMENT_RTOL) -> tuple[FloatArray, InstrumentSummary]:
+        """The projected moment factor (r, n_moments) and the instruments' rank and scaled condition."""
+        R = self.qr.factor()
+        Rzz, Rzm = R[: self.n_z, : self.n_z], R[: self.n_z, self.n_z :]
+        norms = np.linalg.norm(Rzz, axis=0)  # column norms of Z
+        scale = np.where(norms > 0, norms, 1.0)
+        U, s, _ = np.linalg.svd(Rzz / scale, full_matrices=False)
+        rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+        condition = float(s[0] / s[rank - 1]) if rank else float("inf")
+        return U[:, :rank].T @ Rzm, InstrumentSummary(self.n_z, rank, condition)
