@@ -4,6 +4,7 @@ A 12-state tracking problem (three axes of ``pdd = u - 0.1 v``, ``X = [e_p; x_pd
 critic on 12 variables = 78 terms, linear actor 12 terms x 3 inputs) recorded at 250 Hz for
 10 minutes (150 000 samples) under a PD behaviour policy with sum-of-sines exploration. Prints
 the fit time, the time per iteration for two log lengths, the peak traced memory of a fit, and
+the instrumental-variable estimator's fit and time per iteration on both logs, and
 the same fit done the straightforward way (all window integrals recomputed by quadrature and a
 full-size least-squares solve every iteration) with the ratio.
 
@@ -81,12 +82,12 @@ def _setup() -> tuple[np.ndarray, np.ndarray, PolynomialBasis, PolynomialBasis]:
     return Q, np.eye(3), PolynomialBasis(12, (2,)), PolynomialBasis(12, (1,))
 
 
-def fit_timed(traj: Trajectory, window_s: float) -> tuple[PolicyIterationTrainer, float, float]:
+def fit_timed(traj: Trajectory, window_s: float, **estimator: Any) -> tuple[PolicyIterationTrainer, float, float]:
     """Fit; returns (trainer, total seconds, seconds per iteration from the iteration callbacks)."""
     Q, R, critic, actor = _setup()
     stamps: list[float] = []
     trainer = PolicyIterationTrainer(Q, R, LAM, critic, actor, initial_weights(), window_s=window_s,
-                                     on_iteration=lambda *_: stamps.append(time.perf_counter()))
+                                     on_iteration=lambda *_: stamps.append(time.perf_counter()), **estimator)
     t0 = time.perf_counter()
     trainer.fit(traj)
     total = time.perf_counter() - t0
@@ -127,8 +128,26 @@ def naive_fit(traj: Trajectory, window_s: float, n_iter: int) -> tuple[np.ndarra
     return W, time.perf_counter() - t0
 
 
+def iv_figures(traj: Trajectory, short: Trajectory, rate_hz: float, window_samples: int = 20) -> dict[str, Any]:
+    """The instrumental-variable estimator (windows of ``window_samples`` intervals every interval) on both logs."""
+    settings = {"estimator": "iv", "stride_s": 1.0 / rate_hz}
+    trainer, fit_s, per_iter = fit_timed(traj, window_samples / rate_hz, **settings)
+    _, short_fit_s, short_per_iter = fit_timed(short, window_samples / rate_hz, **settings)
+    return {"iv_fit_s": fit_s, "iv_per_iteration_s": per_iter, "iv_short_fit_s": short_fit_s,
+            "iv_short_per_iteration_s": short_per_iter, "iv_iterations": trainer.n_iter_,
+            "iv_windows": trainer.diagnostics_["windows"], "iv_window_samples": window_samples,
+            "iv_feedback_gain_error": _gain_error(trainer)}
+
+
+def _gain_error(trainer: PolicyIterationTrainer) -> float:
+    A, B, Ad = loop_model()
+    K_star = discounted_lqr(*tracking_system(A, B, Ad, Q_E * np.eye(6))[:2], _setup()[0], np.eye(3), LAM)[0]
+    K = linear_gain(_setup()[3], trainer.actor_weights_)
+    return float(np.linalg.norm(K[:, :6] - K_star[:, :6]) / np.linalg.norm(K_star[:, :6]))
+
+
 def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: float | None = None,
-        window_s: float = 0.01, naive: bool = True, seed: int = 0) -> dict[str, Any]:
+        window_s: float = 0.01, naive: bool = True, seed: int = 0, iv: bool = True) -> dict[str, Any]:
     """Benchmark figures (seconds, MB, relative errors) as a dict."""
     short_duration_s = duration_s / 2 if short_duration_s is None else short_duration_s
     traj = make_data(duration_s, rate_hz, seed)
@@ -141,9 +160,6 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
     peak_mb = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # data + our fits, before the naive one
-    A, B, Ad = loop_model()
-    K_star = discounted_lqr(*tracking_system(A, B, Ad, Q_E * np.eye(6))[:2], _setup()[0], np.eye(3), LAM)[0]
-    K = linear_gain(_setup()[3], trainer.actor_weights_)
     d = trainer.diagnostics_
     out: dict[str, Any] = {
         "samples": traj.n_samples, "short_samples": short.n_samples, "windows": d["windows"],
@@ -152,8 +168,10 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
         "fit_s": fit_s, "per_iteration_s": per_iter, "short_fit_s": short_fit_s,
         "short_per_iteration_s": short_per_iter, "peak_traced_mb": peak_mb,
         "max_rss_mb": rss_mb,
-        "feedback_gain_error": float(np.linalg.norm(K[:, :6] - K_star[:, :6]) / np.linalg.norm(K_star[:, :6])),
+        "feedback_gain_error": _gain_error(trainer),
     }
+    if iv:
+        out.update(iv_figures(traj, short, rate_hz))
     if naive:
         W_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
         tracemalloc.start()
@@ -173,8 +191,9 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=250.0)
     parser.add_argument("--window-s", type=float, default=0.01)
     parser.add_argument("--no-naive", action="store_true", help="skip the straightforward fit")
+    parser.add_argument("--no-iv", action="store_true", help="skip the instrumental-variable fits")
     args = parser.parse_args()
-    r = run(args.duration_s, args.rate_hz, window_s=args.window_s, naive=not args.no_naive)
+    r = run(args.duration_s, args.rate_hz, window_s=args.window_s, naive=not args.no_naive, iv=not args.no_iv)
     print(f"12-state tracking loop: {r['samples']} samples at {args.rate_hz:g} Hz, {r['windows']} windows of "
           f"{r['window_samples']} intervals, {r['unknowns']} unknowns (rank {r['rank']}, scaled condition {r['condition']:.2e})")
     print(f"fit: {r['fit_s']:.3f} s, {r['iterations']} iterations (converged {r['converged']}), "
@@ -183,6 +202,12 @@ def main() -> None:
           f"{1e3 * r['short_per_iteration_s']:.2f} ms ({r['short_samples']} samples; fit {r['short_fit_s']:.3f} s)")
     print(f"peak traced memory during a fit: {r['peak_traced_mb']:.1f} MB (process max RSS with the data "
           f"and all fits so far {r['max_rss_mb']:.0f} MB)")
+    if "iv_fit_s" in r:
+        print(f"instrumental variables ({r['iv_windows']} windows of {r['iv_window_samples']} intervals every interval): "
+              f"fit {r['iv_fit_s']:.3f} s, {r['iv_iterations']} iterations, feedback gain error "
+              f"{r['iv_feedback_gain_error']:.2e}; time per iteration {1e3 * r['iv_per_iteration_s']:.2f} ms "
+              f"({r['samples']} samples), {1e3 * r['iv_short_per_iteration_s']:.2f} ms ({r['short_samples']} samples; "
+              f"fit {r['iv_short_fit_s']:.3f} s)")
     if "ratio" in r:
         print(f"straightforward fit (integrals by quadrature every iteration): {r['naive_fit_s']:.3f} s, "
               f"ratio {r['ratio']:.1f}x (weights agree to {r['naive_weight_difference']:.1e}; its peak traced "

@@ -53,6 +53,16 @@ class NonlinearExample:
         return x2, -0.5 * (x1 + x2) + 0.5 * x1 * x1 * x2 + u
 
     @staticmethod
+    def jacobian(x: FloatArray) -> FloatArray:
+        """``df/dx`` at states x (..., 2) -> (..., 2, 2)."""
+        x1, x2 = x[..., 0], x[..., 1]
+        out = np.zeros(np.shape(x)[:-1] + (2, 2))
+        out[..., 0, 1] = 1.0
+        out[..., 1, 0] = -0.5 + x1 * x2
+        out[..., 1, 1] = -0.5 + 0.5 * x1**2
+        return out
+
+    @staticmethod
     def g(x: FloatArray) -> FloatArray:
         """Input matrix column, x (..., 2) -> (..., 2): constant [0, 1]."""
         return np.broadcast_to(np.array([0.0, 1.0]), np.shape(x)).copy()

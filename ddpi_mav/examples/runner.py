@@ -6,6 +6,7 @@ or serialise them. The model enters only through the simulation and the referenc
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ from ddpi_mav.examples.signals import SumOfSines, measurement_noise, sample_time
 from ddpi_mav.examples.simulate import closed_loop, zoh_linear, zoh_nonlinear
 from ddpi_mav.learn import (PolicyIterationTrainer, PolynomialBasis, Trajectory, discounted_lqr, lambda_bound,
                             linear_gain, quadratic_matrix, tracking_system)
+from ddpi_mav.learn.smoothing import lowpass_zero_phase
 
 #: behaviour policy: PD on the tracking error plus a sum of sines (20 sines, |w| <= 20 rad/s)
 KP, KD = 10.0, 5.0
@@ -28,23 +30,33 @@ ESTIMATOR_DEFAULTS: dict[str, dict[str, Any]] = {"ols": {}, "iv": {"window_sampl
 
 
 def _collect(rate_hz: float, jitter: float, duration_s: float, seed: int, amplitude: float, reference,
-             simulate, meas_noise: tuple[float, float] = (0.0, 0.0)) -> Trajectory:
+             simulate, meas_noise: tuple[float, float] = (0.0, 0.0), in_loop: bool = False,
+             smooth_hz: float | None = None) -> Trajectory:
     """Behaviour data: u_k = -KP e1 - KD e2 + exploration(t_k), held until the next sample.
 
-    ``meas_noise`` (position-like, velocity-like) adds white measurement noise to the logged states
-    only, sigma relative to each state's RMS (the behaviour controller saw the true state).
+    ``meas_noise`` (position-like, velocity-like) adds white measurement noise to the logged states,
+    sigma relative to each state's RMS (of a first, noise-free run when ``in_loop``); the behaviour
+    controller sees the true state, or with ``in_loop`` the noisy one (as on a vehicle).
+    ``smooth_hz`` low-passes the logged states with zero phase before they are handed to the learner.
     """
     t = sample_times(duration_s, rate_hz, jitter, seed)
     xd = reference(t)
-    noise = SumOfSines.random(N_SINES, amplitude, OMEGA_MAX, 1, seed + 1)(t)[:, 0]
+    explore = SumOfSines.random(N_SINES, amplitude, OMEGA_MAX, 1, seed + 1)(t)[:, 0]
+    seen = np.zeros((len(t), 2))
 
     def controller(k: int, _t: float, x: np.ndarray) -> np.ndarray:
-        e = x - xd[k]
-        return np.array([-KP * e[0] - KD * e[1] + noise[k]])
+        e = x + seen[k] - xd[k]
+        return np.array([-KP * e[0] - KD * e[1] + explore[k]])
 
     x, u = simulate(t, controller)
     if any(meas_noise):
-        x = x + measurement_noise(x, meas_noise, seed + 2)
+        n = measurement_noise(x, meas_noise, seed + 2)
+        if in_loop:
+            seen[:] = n
+            x, u = simulate(t, controller)
+        x = x + n
+    if smooth_hz:
+        x = lowpass_zero_phase(t, x, smooth_hz)
     return Trajectory(t, np.hstack([x - xd, xd]), u)
 
 
@@ -59,16 +71,25 @@ def _trainer(critic: PolynomialBasis, actor: PolynomialBasis, q_e: float, lam: f
     defaults = ESTIMATOR_DEFAULTS[estimator]
     window = window_samples if window_samples is not None else defaults.get("window_samples")
     stride = stride_samples if stride_samples is not None else defaults.get("stride_samples")
-    return PolicyIterationTrainer(Q, np.eye(1), lam, critic, actor, W0, tol=1e-10, max_iter=100, var_names=VAR_NAMES,
-                                  window_s=None if window is None else window / rate_hz,
-                                  stride_s=None if stride is None else stride / rate_hz, estimator=estimator)
+    stamps: list[float] = []
+    trainer = PolicyIterationTrainer(Q, np.eye(1), lam, critic, actor, W0, tol=1e-10, max_iter=100,
+                                     var_names=VAR_NAMES, window_s=None if window is None else window / rate_hz,
+                                     stride_s=None if stride is None else stride / rate_hz, estimator=estimator,
+                                     on_iteration=lambda *_: stamps.append(time.perf_counter()))
+    trainer.iteration_stamps = stamps  # type: ignore[attr-defined]  # read by _summary (per-iteration time)
+    return trainer
+
+
+def _per_iteration_s(trainer: PolicyIterationTrainer) -> float | None:
+    stamps = getattr(trainer, "iteration_stamps", [])
+    return (stamps[-1] - stamps[0]) / (len(stamps) - 1) if len(stamps) > 1 else None
 
 
 def _summary(trainer: PolicyIterationTrainer, traj: Trajectory, settings: dict[str, Any]) -> dict[str, Any]:
     d = trainer.diagnostics_
     return {
         **settings, "samples": traj.n_samples, "iterations": trainer.n_iter_, "converged": bool(trainer.converged_),
-        "stop_reason": trainer.stop_reason_,
+        "stop_reason": trainer.stop_reason_, "per_iteration_s": _per_iteration_s(trainer),
         "history": [{"iteration": h["iteration"], "weight_change": h["weight_change"], "residual": h["residual"]}
                     for h in trainer.history_],
         "diagnostics": {k: d[k] for k in ("windows", "unknowns", "rank", "condition", "undetermined_terms", "excitation",
@@ -94,16 +115,19 @@ def linear_tracking(K: np.ndarray, ex: LinearExample, t_end_s: float = 20.0, dt_
 
 def run_linear(rate_hz: float = 1000.0, jitter: float = 0.0, lam: float = 0.01, duration_s: float = 20.0,
                seed: int = 0, exploration: float = SINE_AMPLITUDE, settle_s: float = 10.0,
-               noise_pos: float = 0.0, noise_vel: float = 0.0, **estimator: Any) -> dict[str, Any]:
+               noise_pos: float = 0.0, noise_vel: float = 0.0, noise_in_loop: bool = False,
+               smooth_hz: float | None = None, **estimator: Any) -> dict[str, Any]:
     """Seed §2.3.1 with the ALGORITHM §4.1 settings: learned vs discounted-ARE P and K, errors, tracking.
 
     ``exploration`` is the amplitude of each of the 20 sines; 0 makes the trainer refuse the data.
-    ``noise_pos`` / ``noise_vel``: measurement noise on the logged x1 / x2 relative to their RMS.
+    ``noise_pos`` / ``noise_vel``: measurement noise on the logged x1 / x2 relative to their RMS,
+    seen by the behaviour controller too with ``noise_in_loop``; ``smooth_hz``: zero-phase low-pass
+    of the logged states before learning (off by default).
     ``estimator`` keywords: ``estimator`` ("ols" | "iv"), ``window_samples``, ``stride_samples``.
     """
     ex = LinearExample()
     traj = _collect(rate_hz, jitter, duration_s, seed, exploration, ex.reference,
-                    lambda t, c: zoh_linear(ex.A, ex.B, ex.x0, t, c), (noise_pos, noise_vel))
+                    lambda t, c: zoh_linear(ex.A, ex.B, ex.x0, t, c), (noise_pos, noise_vel), noise_in_loop, smooth_hz)
     critic, actor = PolynomialBasis(4, (2,)), PolynomialBasis(4, (1,))
     trainer = _trainer(critic, actor, ex.q_e, lam, rate_hz, **estimator).fit(traj)
     A_aug, B_aug, Q_aug = tracking_system(ex.A, ex.B, ex.Ad, ex.q_e * np.eye(2))
@@ -115,7 +139,8 @@ def run_linear(rate_hz: float = 1000.0, jitter: float = 0.0, lam: float = 0.01, 
     after = t >= settle_s
     out = _summary(trainer, traj, {"example": "linear", "rate_hz": rate_hz, "jitter": jitter, "lambda": lam,
                                    "duration_s": duration_s, "seed": seed, "exploration": exploration,
-                                   "noise_pos": noise_pos, "noise_vel": noise_vel})
+                                   "noise_pos": noise_pos, "noise_vel": noise_vel, "noise_in_loop": noise_in_loop,
+                                   "smooth_hz": smooth_hz})
     out.update({
         "P_learned": P.tolist(), "P_model": P_star.tolist(), "K_learned": K.tolist(), "K_model": K_star.tolist(),
         "errors": {"K": _rel(K, K_star), "K_feedback": _rel(K[:, :2], K_star[:, :2]),
@@ -136,14 +161,14 @@ def nonlinear_critic() -> PolynomialBasis:
 def run_nonlinear(rate_hz: float = 100.0, jitter: float = 0.0, lam: float = 0.01, duration_s: float = 20.0,
                   seed: int = 0, exploration: float = SINE_AMPLITUDE, t_end_s: float = 12.0,
                   settle_s: float = 4.0, noise_pos: float = 0.0, noise_vel: float = 0.0,
-                  **estimator: Any) -> dict[str, Any]:
+                  noise_in_loop: bool = False, smooth_hz: float | None = None, **estimator: Any) -> dict[str, Any]:
     """Seed §2.3.2: learn, then fly the learned policy on the true plant from the seed's initial state.
 
     Noise and ``estimator`` keywords as :func:`run_linear`.
     """
     ex = NonlinearExample()
     traj = _collect(rate_hz, jitter, duration_s, seed, exploration, ex.reference,
-                    lambda t, c: zoh_nonlinear(ex.rhs, ex.x0, t, c), (noise_pos, noise_vel))
+                    lambda t, c: zoh_nonlinear(ex.rhs, ex.x0, t, c), (noise_pos, noise_vel), noise_in_loop, smooth_hz)
     critic, actor = nonlinear_critic(), PolynomialBasis(4, (1, 2, 3))
     trainer = _trainer(critic, actor, ex.q_e, lam, rate_hz, **estimator).fit(traj)
     t = np.linspace(0.0, t_end_s, int(round(t_end_s * 10)) + 1)
@@ -152,14 +177,24 @@ def run_nonlinear(rate_hz: float = 100.0, jitter: float = 0.0, lam: float = 0.01
     e_pd = np.linalg.norm(closed_loop(ex.f, ex.g, pd, ex.reference, ex.x0, t) - ex.reference(t), axis=1)
     out = _summary(trainer, traj, {"example": "nonlinear", "rate_hz": rate_hz, "jitter": jitter, "lambda": lam,
                                    "duration_s": duration_s, "seed": seed, "exploration": exploration,
-                                   "noise_pos": noise_pos, "noise_vel": noise_vel})
+                                   "noise_pos": noise_pos, "noise_vel": noise_vel, "noise_in_loop": noise_in_loop,
+                                   "smooth_hz": smooth_hz})
+    gain, K_lin = effective_gain(trainer, ex), linearised_gain(ex, lam)
     out.update({
-        "feedback_gain_on_reference": effective_gain(trainer, ex).tolist(),
+        "feedback_gain_on_reference": gain.tolist(), "K_linearised": K_lin.tolist(),
+        "errors": {"K_linearised": _rel(gain, K_lin[0])},
         "tracking": {"t_s": t[::10].tolist(), "e_norm_learned": e[::10].tolist(), "e_norm_pd": e_pd[::10].tolist(),
                      "settle_s": settle_s, "max_e_after_settle_learned": float(e[t >= settle_s].max()),
                      "max_e_after_settle_pd": float(e_pd[t >= settle_s].max())},
     })
     return out
+
+
+def linearised_gain(ex: NonlinearExample, lam: float, n: int = 256) -> np.ndarray:
+    """Discounted-ARE feedback gain (1, 2) of the error dynamics linearised along the reference,
+    the Jacobian averaged over one period (a model-based yardstick for :func:`effective_gain`)."""
+    A = ex.jacobian(ex.reference(np.linspace(0.0, 2 * np.pi, n, endpoint=False))).mean(axis=0)
+    return discounted_lqr(A, np.array([[0.0], [1.0]]), ex.q_e * np.eye(2), ex.r * np.eye(1), lam)[0]
 
 
 def effective_gain(trainer: PolicyIterationTrainer, ex: NonlinearExample, n: int = 64, delta: float = 1e-5) -> np.ndarray:

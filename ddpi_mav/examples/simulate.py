@@ -96,16 +96,29 @@ def zoh_nonlinear(
 def closed_loop(
     f: Callable[[FloatArray], FloatArray], g: Callable[[FloatArray], FloatArray],
     policy: Callable[[FloatArray], FloatArray], reference: Callable[[FloatArray], FloatArray],
-    x0: FloatArray, t_eval: FloatArray,
+    x0: FloatArray, t_eval: FloatArray, diverged: float = 10.0,
 ) -> FloatArray:
-    """Continuous closed loop ``u = policy([x - x_d, x_d])`` on the true plant; states x (N, n) at t_eval."""
+    """Continuous closed loop ``u = policy([x - x_d, x_d])`` on the true plant; states x (N, n) at t_eval.
+
+    A loop that diverges (``|x| > diverged``) is stopped there and its last state repeated, so a bad
+    law costs a large error, not an endless integration.
+    """
 
     def rhs(tau: float, x: FloatArray) -> FloatArray:
         xd = reference(np.array([tau]))[0]
         u = np.asarray(policy(np.concatenate([x - xd, xd])[None, :])).reshape(-1)
         return f(x) + g(x) * u[0] if u.size == 1 else f(x) + g(x) @ u
 
-    sol = solve_ivp(rhs, (t_eval[0], t_eval[-1]), x0, t_eval=t_eval, method="DOP853", rtol=1e-10, atol=1e-12)
+    def escape(_tau: float, x: FloatArray) -> float:
+        return float(np.linalg.norm(x)) - diverged
+
+    escape.terminal = True  # type: ignore[attr-defined]
+    sol = solve_ivp(rhs, (t_eval[0], t_eval[-1]), x0, t_eval=t_eval, method="DOP853", rtol=1e-10, atol=1e-12,
+                    events=escape)
     if not sol.success:
         raise RuntimeError(f"closed-loop simulation failed: {sol.message}")
-    return sol.y.T
+    out = np.empty((len(t_eval), len(x0)))
+    n = sol.y.shape[1]
+    out[:n] = sol.y.T
+    out[n:] = sol.y_events[0][0] if sol.status == 1 else sol.y.T[-1]
+    return out

@@ -62,3 +62,11 @@ def test_no_exploration_is_a_one_line_error():
     proc = cli("linear", "--exploration", "0", "--duration-s", "5")
     assert proc.returncode == 1
     assert proc.stderr.count("\n") == 1 and "no exploration" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_noisy_linear_with_instrumental_variables_is_within_1e_2_of_the_ARE():
+    proc = cli("linear", "--noise-pos", "1e-3", "--noise-vel", "1e-2", "--estimator", "iv", "--json")
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["diagnostics"]["estimator"] == "iv" and r["diagnostics"]["window_samples"] == [20]
+    assert r["converged"] and r["errors"]["K"] < 1e-2 and r["noise_vel"] == 0.01

@@ -14,6 +14,8 @@ def test_bench_run_small():
         assert np.isfinite(r[key]) and r[key] > 0
     assert r["naive_weight_difference"] < 1e-6  # the straightforward fit solves the same problem
     assert r["peak_traced_mb"] < 500
+    assert r["iv_windows"] == 2001 - 1 - 20 - 21 + 1 and r["iv_feedback_gain_error"] < 1e-3  # noise-free: exact too
+    assert r["iv_per_iteration_s"] > 0 and r["iv_short_per_iteration_s"] > 0
 
 
 def test_lambda_study_error_grows_with_lambda():
