@@ -4,7 +4,10 @@
 ``__init__`` and validated by :meth:`~PolicyIterationTrainer.fit`, learned attributes end in
 ``_``. Moments are computed and QR-compressed once per dataset (:mod:`ddpi_mav.learn.moments`);
 each iteration only maps them to the small least-squares problem of that iteration, scales its
-columns and solves it by a truncated SVD (minimum norm along undetermined directions).
+columns and solves it by a truncated SVD (minimum norm along undetermined directions). With
+``estimator="iv"`` the compressed factor is the moment matrix projected on instruments (lagged
+windows), which keeps the estimate consistent under measurement noise on the logged states
+(:mod:`ddpi_mav.learn.estimators`, docs/estimators.md); the iteration is the same.
 
 Identifiability: directions the data cannot determine (scaled singular value below
 ``rank_rtol`` times the largest, i.e. beyond the condition limit) are fine as long as they do
