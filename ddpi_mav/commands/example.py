@@ -118,6 +118,9 @@ def format_nonlinear(r: dict[str, Any]) -> list[str]:
     lines = _header(r, "nonlinear example (seed 2.3.2), X = [e1, e2, xd1, xd2]")
     g = r["feedback_gain_on_reference"]
     lines.append(f"learned feedback on the reference (mean -du/de): [{g[0]:.4f}, {g[1]:.4f}] (PD behaviour [10, 5])")
+    k = r["K_linearised"][0]
+    lines.append(f"discounted ARE of the error dynamics linearised along the reference: [{k[0]:.4f}, {k[1]:.4f}] "
+                 f"(relative difference {r['errors']['K_linearised']:.2e})")
     tr = r["tracking"]
     lines.append("closed loop on the true plant from x(0) = [0.2, 0.1]:")
     lines.append("   t [s]  |e| learned  |e| PD")
