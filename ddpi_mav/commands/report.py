@@ -9,7 +9,8 @@ from ddpi_mav.report.metrics import DEFAULT_SETTLE_S
 
 HELP = ("Tracking errors per axis (position, attitude), the 3D trajectory against the reference, loop timing, "
         "policy-iteration convergence (--laws) and a learned-vs-baseline comparison (--baseline), from MCAP "
-        "flight logs: writes DIR/report.md, DIR/metrics.json and DIR/*.png.")
+        "flight logs or PX4 ULogs (.ulg: also PX4's modes, its attitude loop against its set-points and, in SITL, "
+        "the estimate against ground truth): writes DIR/report.md, DIR/metrics.json and DIR/*.png.")
 
 
 def settle_time(text: str) -> float:
@@ -24,7 +25,7 @@ def settle_time(text: str) -> float:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("flight", metavar="FLIGHT.mcap", help="flight log (from collect, fly or record)")
+    parser.add_argument("flight", metavar="FLIGHT", help="flight log (.mcap from collect, fly or record; or a PX4 .ulg)")
     parser.add_argument("--baseline", metavar="OTHER.mcap", help="a second flight to compare against (e.g. the PD)")
     parser.add_argument("--laws", metavar="LAWS.json", help="laws file: adds the convergence figure and table")
     parser.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder (created)")
@@ -50,6 +51,11 @@ def run(args: argparse.Namespace) -> int:
               f"max {_mm(base['position_m']['max_norm'])}")
     for note in flight.get("notes", []):
         print(f"note: {note}")
+    if "px4" in result.metrics:
+        from ddpi_mav.report.px4 import px4_markdown
+
+        for line in px4_markdown(result.metrics["px4"])[3:]:
+            print(line)
     print(f"report: {result.report_md} ({len(result.figures)} figures, metrics in {result.metrics_json.name})")
     return 0
 

@@ -82,7 +82,9 @@ def _per_loop(parse_value, name: str):
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.add_argument("logs", nargs="+", metavar="LOG.mcap", help="flight logs (collect); several combine")
+    parser.add_argument("logs", nargs="+", metavar="LOG",
+                        help="flight logs (collect); several combine. A PX4 ULog (.ulg) is merged with the MCAP log "
+                             "of the same flight given with it (clocks aligned on the attitude)")
     parser.add_argument("-o", "--output", required=True, metavar="laws.json", help="laws file to write")
     parser.add_argument("--loop", choices=("position", "attitude", "both"), default="both")
     g = parser.add_argument_group("cost and approximators: override the defaults (README); [LOOP:] limits a value to one loop")

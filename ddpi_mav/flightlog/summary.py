@@ -82,10 +82,11 @@ def format_summary(summary: dict[str, Any]) -> str:
                      f"{summary['salvaged_messages']} salvaged from a partial chunk")
     if summary["damaged_chunks"]:
         lines.append(f"damaged chunks skipped: {summary['damaged_chunks']}")
-    lines.append(f"{'topic':<36}{'count':>8}{'rate_hz':>9}{'span_s':>9}{'max_gap_s':>10}{'gaps':>6}  clock")
+    w = max([36] + [len(name) + 2 for name in summary["topics"]])
+    lines.append(f"{'topic':<{w}}{'count':>8}{'rate_hz':>9}{'span_s':>9}{'max_gap_s':>10}{'gaps':>6}  clock")
     for name, t in summary["topics"].items():
         rate = t.get("rate_hz")
-        lines.append(f"{name:<36}{t['count']:>8}{rate if rate is not None else float('nan'):>9.1f}"
+        lines.append(f"{name:<{w}}{t['count']:>8}{rate if rate is not None else float('nan'):>9.1f}"
                      f"{t.get('duration_s', 0.0):>9.2f}{t.get('max_gap_s', 0.0):>10.3f}{t.get('gaps', 0):>6}"
                      f"  {t['clock']}" + (f"  NON-MONOTONIC x{t['non_monotonic']}" if t.get("non_monotonic") else ""))
     link = summary["link"]

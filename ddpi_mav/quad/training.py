@@ -19,7 +19,7 @@ import numpy as np
 
 from ddpi_mav import __version__
 from ddpi_mav.errors import DataError, DdpiError, InsufficientExcitationError
-from ddpi_mav.flightlog import read_flight_log
+from ddpi_mav.flightlog import load_training_logs
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
 from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
@@ -72,7 +72,7 @@ def train_laws(
     t0 = time.monotonic()
     settings = {**loops.DEFAULTS, **(settings or {})}
     say = (lambda text: print(text, file=out, flush=True)) if out is not None else (lambda text: None)
-    data = [dataset.flight_data(read_flight_log(p), allow_truncated=allow_truncated) for p in log_paths]
+    data = [dataset.flight_data(log, allow_truncated=allow_truncated) for log in load_training_logs(log_paths, say)]
     report = TrainReport(logs=[d.describe() for d in data])
     for d in data:
         say(f"log {d.source}: {d.vehicle_type}, inner {d.inner or '?'}, {report.logs[data.index(d)]['tracked_s']:.1f} s "

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from ddpi_mav.errors import ConfigError, LogFormatError
-from ddpi_mav.flightlog import FlightLog, read_flight_log
+from ddpi_mav.flightlog import FlightLog, load_flight_log
 from ddpi_mav.flightlog import schema as topics
+from ddpi_mav.report.px4 import px4_markdown, px4_metrics
 from ddpi_mav.report.metrics import (
     ATTITUDE_AXES, ATTITUDE_TOPIC, DEFAULT_SETTLE_S, POSITION_AXES, POSITION_TOPIC, FlightMetrics, TrackingSeries,
     comparison, finite_json, flight_metrics, tracking_series,
@@ -72,6 +73,8 @@ def write_report(flight: str | Path, out_dir: str | Path, *, baseline: str | Pat
         raise ConfigError(f"cannot create report folder {str(out)!r}: {error.strerror or error}") from None
     figures = _figures(main, base, law_set, out, settle_s)
     metrics: dict[str, Any] = {"settle_s": settle_s, "flight": {"label": main.label, **main.metrics.to_dict()}}
+    if (px4 := px4_metrics(main.log)) is not None:
+        metrics["px4"] = finite_json(px4)
     if base is not None:
         metrics["baseline"] = {"label": base.label, **base.metrics.to_dict()}
         metrics["comparison"] = finite_json(comparison(main.metrics, base.metrics))
@@ -86,7 +89,7 @@ def write_report(flight: str | Path, out_dir: str | Path, *, baseline: str | Pat
 
 
 def _load(path: str | Path, settle_s: float, label: str | None) -> _Flight:
-    log = read_flight_log(path)
+    log = load_flight_log(path)
     if not {POSITION_TOPIC, ATTITUDE_TOPIC, topics.REFERENCE_TOPIC} & set(log.topics):
         have = ", ".join(sorted(log.topics)) or "none"
         raise LogFormatError(f"{path}: no {POSITION_TOPIC}, {ATTITUDE_TOPIC} or {topics.REFERENCE_TOPIC} "
@@ -204,6 +207,7 @@ def _markdown(main: _Flight, base: _Flight | None, metrics: dict, figures: list[
                   "the figures show the telemetry itself."]
     if "laws" in metrics:
         lines += ["", "## Learned laws", ""] + _laws_table(metrics["laws"])
+    lines += px4_markdown(metrics["px4"]) if "px4" in metrics else []
     lines += ["", "## Figures", ""]
     for fig in figures:
         lines += [f"### {fig.title}", "", f"![{fig.title}]({fig.file})", ""]
