@@ -97,3 +97,38 @@ def test_bad_ulogs_one_line_exit_1(cut_ulog, tmp_path, capsys, command, case, ne
         assert rc == 0  # inspect summarises any ULog, whatever it logged
         return
     assert rc == 1 and len(err.strip().splitlines()) == 1 and needle in err, err
+
+
+def _companion_log(ulog_path: Path, dst: Path, roll_bias: float = 0.0) -> Path:
+    """An MCAP log holding PX4's ATTITUDE stream of the flight in ``ulog_path`` (real MAVLink frames)."""
+    from ddpi_mav.flightlog import FlightLogWriter
+    from ddpi_mav.flightlog.ulog import read_ulog
+    from ddpi_mav.link.codec import MavlinkCodec
+
+    att = read_ulog(ulog_path).topics["/vehicle/attitude"]
+    ap, gcs = MavlinkCodec(1, 1), MavlinkCodec()
+    with FlightLogWriter(dst, {"connection": "udpin://127.0.0.1:14540"}) as log:
+        for k in range(0, len(att), 2):
+            ms = int(att["time_boot_ms"][k])
+            angles = [float(att[n][k]) for n in ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed")]
+            angles[0] += roll_bias
+            (m,) = gcs.feed(ap.encode(ap.mav.attitude_encode(ms, *angles)))
+            log.write_mavlink(m, 1_700_000_000_000_000_000 + ms * 1_000_000 + 3_000_000)
+    return dst
+
+
+def test_training_pairs_a_ulog_with_the_mcap_of_its_flight_only(cut_ulog, tmp_path):
+    from ddpi_mav.errors import DataError
+    from ddpi_mav.flightlog import load_training_logs
+
+    same = _companion_log(cut_ulog, tmp_path / "same.mcap")
+    other = _companion_log(cut_ulog, tmp_path / "other.mcap", roll_bias=0.1)
+    notes: list[str] = []
+    logs = load_training_logs([cut_ulog, other, same], notes.append)
+    assert [str(log.path) for log in logs] == [str(other), f"{same}+{cut_ulog}"]
+    assert "clock offset +0.000 ms" in notes[0] and "/vehicle/attitude from the ULog (1919 vs 960)" in notes[1]
+    merged = logs[1]
+    assert merged.truncated and merged.topics["/vehicle/heartbeat"].message_encoding == "ulog"
+    assert not any("groundtruth" in name for name in merged.topics)  # nothing that trains reads ground truth
+    with pytest.raises(DataError, match=r"no MCAP log given is of this flight \(.*other.mcap: attitude differs by 0.05"):
+        load_training_logs([cut_ulog, other])
