@@ -174,8 +174,8 @@ def _mavlink_topics(raw: dict[str, TopicData], messages: list[Any]) -> dict[str,
     if att is not None:
         euler = euler_angles(att["q"])
         t = att["t_boot_s"]
-        omega = interpolate(t, rates["t_boot_s"], rates["xyz"]) if rates is not None and len(rates) >= 2 else \
-            np.full((len(t), 3), np.nan)
+        have_rates = rates is not None and len(rates) >= 2 and "xyz" in rates
+        omega = interpolate(t, rates["t_boot_s"], rates["xyz"]) if have_rates else np.full((len(t), 3), np.nan)
         names = ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed")
         cols = dict(zip(names, np.concatenate([euler, omega], axis=1).T))
         out["/vehicle/attitude"] = _mavlink("/vehicle/attitude", att, "ATTITUDE", cols)
@@ -184,7 +184,7 @@ def _mavlink_topics(raw: dict[str, TopicData], messages: list[Any]) -> dict[str,
         out["/vehicle/local_position"] = _mavlink("/vehicle/local_position", pos, "LOCAL_POSITION_NED",
                                                   {k: pos[k] for k in ("x", "y", "z", "vx", "vy", "vz")})
     sp = raw.get(PX4_PREFIX + "vehicle_attitude_setpoint")
-    if sp is not None:
+    if sp is not None and "q_d" in sp and "thrust_body" in sp:  # PX4 >= 1.10
         out["/vehicle/attitude_target"] = _mavlink("/vehicle/attitude_target", sp, "ATTITUDE_TARGET",
                                                    {"q": sp["q_d"], "thrust": -sp["thrust_body"][:, 2]})
     status = raw.get(PX4_PREFIX + "vehicle_status")
