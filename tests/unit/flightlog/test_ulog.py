@@ -26,8 +26,13 @@ def ulog(px4_sitl_dir):
 
 
 @pytest.fixture(scope="module")
-def mcap(px4_sitl_dir):
-    return read_flight_log(px4_sitl_dir / "collect_ulog.mcap")
+def mcap(px4_sitl_dir, tmp_path_factory):
+    """The companion's log of the flight, its first 3 MB (12-40 s of vehicle time: the reader recovers a cut MCAP)."""
+    head = tmp_path_factory.mktemp("mcap") / "head.mcap"
+    head.write_bytes((px4_sitl_dir / "collect_ulog.mcap").read_bytes()[:3_000_000])
+    log = read_flight_log(head)
+    assert log.truncated
+    return log
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +82,7 @@ def test_position_and_setpoint_agree_with_mavlink(ulog, mcap):
     sp, echo = ulog.topics["/vehicle/attitude_target"], mcap.topics["/vehicle/attitude_target"]
     i, k = _same_ms(sp, echo)
     same = np.abs(sp["thrust"][i] - echo["thrust"][k]) < 1e-6
-    assert k.size > 1000 and same.mean() > 0.95  # the rest: two set-points within one millisecond
+    assert k.size > 400 and same.mean() > 0.95  # the rest: two set-points within one millisecond
 
 
 def test_modes_from_vehicle_status(ulog, mcap):
@@ -96,7 +101,7 @@ def test_modes_from_vehicle_status(ulog, mcap):
 
 def test_clock_offset_verified_and_recovered(ulog, mcap, align):
     assert align.matches and align.offset_s == 0.0 and abs(align.estimate_s) < 5e-4
-    assert align.same_ms > 14000 and align.same_ms_max_rad < 1e-6
+    assert align.same_ms > 5000 and align.same_ms_max_rad < 1e-6
     att = mcap.topics["/vehicle/attitude"]
     shifted = dataclasses.replace(att, fields={**att.fields, "t_boot_s": att["t_boot_s"] + 0.037})
     moved = align_clocks(ulog, dataclasses.replace(mcap, topics={**mcap.topics, "/vehicle/attitude": shifted}))
