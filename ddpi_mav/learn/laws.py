@@ -33,8 +33,14 @@ from ddpi_mav.learn.basis import PolynomialBasis, linear_gain
 FORMAT = "ddpi-mav/laws"
 VERSION = 1
 LOOPS = ("position", "attitude")
-#: augmented-state and input sizes each loop must have
+#: augmented-state and input sizes each loop must have, per formulation
 LOOP_SHAPES = {"position": (12, 3), "attitude": (12, 3)}
+#: "realised": ``X = [e; x_d]`` (12), the input that acted (the double integrator, torque path);
+#: "commanded" (position loop, autopilot path): ``X = [e; inner; reference]`` (18), the commanded
+#: acceleration (ddpi_mav.quad.commanded). Files without the key are "realised".
+FORMULATIONS = {"realised": {"position": 12, "attitude": 12}, "commanded": {"position": 18}}
+#: the tracking-error part of every loop's augmented state (its first values)
+ERROR_SIZE = 6
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +75,7 @@ class ControlLaw:
     diagnostics: dict = field(default_factory=dict)
     logs: tuple[dict, ...] = ()
     settings: dict = field(default_factory=dict)
+    formulation: str = "realised"
 
     def __post_init__(self) -> None:
         _check_law_shapes(self)
@@ -81,8 +88,8 @@ class ControlLaw:
 
     @property
     def n_state(self) -> int:
-        """Size n of the loop state (the augmented state has 2n)."""
-        return len(self.state_names) // 2
+        """Size n of the loop state: the tracking error is the first n values of the augmented state."""
+        return ERROR_SIZE
 
     def act(self, X: ArrayLike) -> NDArray[np.float64]:
         """Input ``u`` for augmented state(s) ``X``: (2n,) -> (m,), (N, 2n) -> (N, m)."""
@@ -132,6 +139,7 @@ class ControlLaw:
                 "diagnostics": self.diagnostics,
                 "logs": list(self.logs),
                 "settings": self.settings,
+                "formulation": self.formulation,
                 "feedback_gain": K.tolist(),
                 "feedforward_gain": K_d.tolist(),
             }
@@ -165,6 +173,7 @@ class ControlLaw:
                 diagnostics=dict(d.get("diagnostics", {})),
                 logs=tuple(d.get("logs", ())),
                 settings=dict(d.get("settings", {})),
+                formulation=str(d.get("formulation", "realised")),
             )
         except (TypeError, ValueError) as error:
             if isinstance(error, LawsFormatError):
@@ -233,6 +242,9 @@ def _check_law_shapes(law: ControlLaw) -> None:
     if loop not in LOOP_SHAPES:
         raise LawsFormatError(f"unknown loop {loop!r} (expected one of {', '.join(LOOPS)})")
     n2, m = LOOP_SHAPES[loop]
+    if law.loop not in FORMULATIONS.get(law.formulation, {}):
+        raise LawsFormatError(f"{loop} law: unknown formulation {law.formulation!r} for this loop")
+    n2 = FORMULATIONS[law.formulation][loop]
     checks = [
         (len(law.state_names) == n2 and len(law.state_units) == n2, f"{n2} state names and units"),
         (len(law.input_names) == m and len(law.input_units) == m, f"{m} input names and units"),
@@ -240,7 +252,7 @@ def _check_law_shapes(law: ControlLaw) -> None:
         (law.actor_weights.shape == (law.actor_exponents.shape[0], m), f"actor weights of shape ({law.actor_exponents.shape[0]}, {m})"),
         (law.critic_exponents.ndim == 2 and law.critic_exponents.shape[1] == n2, f"critic exponents of shape (l, {n2})"),
         (law.critic_weights.shape == (law.critic_exponents.shape[0],), f"critic weights of shape ({law.critic_exponents.shape[0]},)"),
-        (law.Q_e.shape == (n2 // 2, n2 // 2), f"Q_e of shape ({n2 // 2}, {n2 // 2})"),
+        (law.Q_e.shape == (ERROR_SIZE, ERROR_SIZE), f"Q_e of shape ({ERROR_SIZE}, {ERROR_SIZE})"),
         (law.R.shape == (m, m), f"R of shape ({m}, {m})"),
         (bool(np.all(law.actor_exponents >= 0)) and bool(np.all(law.critic_exponents >= 0)), "non-negative exponents"),
         (all(np.all(np.isfinite(a)) for a in (law.actor_weights, law.critic_weights, law.Q_e, law.R)), "finite weights"),

@@ -24,7 +24,7 @@ from ddpi_mav.flightlog import FlightLog
 from ddpi_mav.learn.moments import Trajectory
 from ddpi_mav.learn.smoothing import lowpass_zero_phase
 from ddpi_mav.link.px4_modes import decode_custom_mode
-from ddpi_mav.quad import loops
+from ddpi_mav.quad import commanded, loops
 
 FloatArray = NDArray[np.float64]
 #: MAV_TYPE of the multicopters whose loops these are (quad, hexa, octo, tri, dodeca)
@@ -50,6 +50,7 @@ class Inputs:
     t_s: FloatArray
     values: FloatArray
     source: str  # "echo" (the autopilot's echo of the applied set-point) or "setpoint" (send time)
+    q_wxyz: FloatArray | None = None  # the attitude set-point held with each value (autopilot inner loop)
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -180,24 +181,27 @@ def _applied_inputs(log: FlightLog) -> tuple[Inputs, Inputs | None, list[str]]:
     k = np.asarray(sp["kind"], object) == ("actuator" if actuator else "attitude")
     t_sp, thr = np.asarray(sp["t_boot_s"], float)[k], np.asarray(sp["thrust"], float)[k]
     tq = np.asarray(sp["torque"], float)[k] if actuator else None
+    q_sp = None if actuator or "q_wxyz" not in sp else np.asarray(sp["q_wxyz"], float)[k]
     name = "ACTUATOR_CONTROL_TARGET" if actuator else "ATTITUDE_TARGET"
     echo = log.topics.get("/vehicle/actuator_control_target" if actuator else "/vehicle/attitude_target")
     if echo is None or len(echo) < 2:
-        return _inputs(t_sp, thr, tq, "setpoint") + ([f"no {name} echo: inputs placed at their set-point times"],)
+        return _inputs(t_sp, thr, tq, "setpoint", q_sp) + ([f"no {name} echo: inputs placed at their set-point times"],)
     t_e = np.asarray(echo["t_boot_s"], float)
     c = np.asarray(echo["controls"], float) if actuator else None
     thr_e = c[:, 3] if actuator else np.asarray(echo["thrust"], float)
     during = int(np.sum((t_e >= t_sp[0]) & (t_e <= t_sp[-1] + 0.1)))
     if during >= ECHO_FRACTION * len(t_sp):
-        return _inputs(t_e, thr_e, c[:, 0:3] if actuator else None, "echo") + ([],)
+        q_e = None if actuator or "q" not in echo else np.asarray(echo["q"], float)
+        return _inputs(t_e, thr_e, c[:, 0:3] if actuator else None, "echo", q_e) + ([],)
     latency, matched = _echo_latency(t_sp, thr, t_e, thr_e)
     note = (f"{name} echoes are sparse ({during} for {len(t_sp)} set-points): inputs placed at their set-point "
             f"times + {latency * 1000:.1f} ms (median echo latency of {matched} matches)")
-    return _inputs(t_sp + latency, thr, tq, "setpoint+latency") + ([note],)
+    return _inputs(t_sp + latency, thr, tq, "setpoint+latency", q_sp) + ([note],)
 
 
-def _inputs(t: FloatArray, thrust: FloatArray, torque: FloatArray | None, source: str) -> tuple[Inputs, Inputs | None]:
-    return Inputs(t, thrust[:, None], source), None if torque is None else Inputs(t, torque, source)
+def _inputs(t: FloatArray, thrust: FloatArray, torque: FloatArray | None, source: str,
+            q: FloatArray | None = None) -> tuple[Inputs, Inputs | None]:
+    return Inputs(t, thrust[:, None], source, q), None if torque is None else Inputs(t, torque, source)
 
 
 def _echo_latency(t_sp: FloatArray, thr: FloatArray, t_e: FloatArray, thr_e: FloatArray) -> tuple[float, int]:
@@ -332,24 +336,76 @@ def _segment_masks(data: FlightData, t: FloatArray, inputs: Inputs) -> list[NDAr
     return [k for k in masks if k.sum() >= 3]
 
 
+def _position_segments(data: FlightData, smooth_hz: float):
+    """Per segment on the position grid: t, p, v, euler, body rates, <thrust b3> per interval, p_d, v_d."""
+    euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
+    omega_all = _on_grid(data.t_att_s, data.omega_frd_rad_s, data.t_pos_s)
+    for k in _segment_masks(data, data.t_pos_s, data.thrust):
+        span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
+        t = data.t_pos_s[span]
+        p, v, euler, omega = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all, omega_all))
+        b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
+        tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
+        i = np.flatnonzero(keep)
+        t, tb = t[keep], tb[i[0]:i[-1]]
+        p_d, v_d = _reference_at(data, t)
+        yield t, p[keep], v[keep], euler[keep], omega[keep], tb, p_d, v_d
+
+
 def position_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[PositionPiece]:
     """Position-loop segments: states, reference and the mean thrust along the measured body z axis.
 
     ``smooth_hz`` > 0 low-passes the measured position, velocity and attitude of each segment
     (zero phase, :func:`_smoothed_span`) before the realised input is built on them.
     """
+    return [PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
+            for t, p, v, _, _, tb, p_d, v_d in _position_segments(data, smooth_hz)]
+
+
+@dataclass(frozen=True)
+class CommandedPiece:
+    """One segment of autopilot-path position data (:mod:`ddpi_mav.quad.commanded`) before the gain is known.
+
+    ``thrust`` (N,) is the applied thrust at each sample, ``euler`` / ``omega`` the measured attitude
+    (rad) and body rates (rad/s), ``a_d`` the reference acceleration (NED, m/s^2); ``setpoints`` the
+    applied attitude set-points (:class:`Inputs` with ``q_wxyz``).
+    """
+
+    piece: PositionPiece
+    a_d: FloatArray
+    thrust: FloatArray
+    euler: FloatArray
+    omega: FloatArray
+    setpoints: Inputs
+
+
+def commanded_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[CommandedPiece]:
+    """Autopilot-path segments; DataError when the log holds no attitude set-points (a torque log)."""
+    sp = data.thrust
+    if sp.q_wxyz is None or data.torque is not None:
+        raise DataError(f"{data.source}: no attitude set-points (flown with --inner {data.inner or 'torque'}); "
+                        "the commanded-input position loop needs an --inner autopilot log")
     out = []
-    euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
-    for k in _segment_masks(data, data.t_pos_s, data.thrust):
-        span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
-        t = data.t_pos_s[span]
-        p, v, euler = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all))
-        b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
-        tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
-        i = np.flatnonzero(keep)
-        t, tb = t[keep], tb[i[0]:i[-1]]
-        p_d, v_d = _reference_at(data, t)
-        out.append(PositionPiece(t, loops.position_state(p[keep], v[keep]), loops.position_state(p_d, v_d), tb))
+    for t, p, v, euler, omega, tb, p_d, v_d in _position_segments(data, smooth_hz):
+        j = np.clip(np.searchsorted(sp.t_s, t, side="right") - 1, 0, len(sp) - 1)
+        a_d = _on_grid(data.t_ref_s, np.nan_to_num(data.ref_a_ned_m_s2), t)
+        piece = PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
+        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp))
+    return out
+
+
+def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> list[Trajectory]:
+    """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal, realised vertical."""
+    out = []
+    k = gain.accel_per_thrust_m_s2
+    for c in pieces:
+        p, sp = c.piece, c.setpoints
+        inner = commanded.inner_state(c.thrust, c.euler, c.omega, k)
+        X = commanded.augmented(p.x_p, p.x_pd, c.a_d, inner)
+        u_c = loops.hold_means(p.t_s, sp.t_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
+        u = u_c.copy()
+        u[:, 2] = loops.realised_accel(p.thrust_axis, k)[:, 2]
+        out.append(Trajectory(p.t_s, X, u))
     return out
 
 

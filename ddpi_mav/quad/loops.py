@@ -135,48 +135,86 @@ def realised_accel(thrust_axis_mean: ArrayLike, accel_per_thrust_m_s2: float, gr
 
 @dataclass(frozen=True)
 class ThrustGain:
-    """Thrust-to-acceleration gain estimated from data: ``u_p = g e3 - k thrust R e3``.
+    """Thrust-to-acceleration gain estimated from data, with drag and constant offsets.
 
-    ``accel_per_thrust_m_s2`` is ``k`` (m/s^2 per unit normalised thrust), ``hover_thrust`` = g / k,
-    ``residual_rms_m_s2`` the RMS of the unexplained acceleration, ``intervals`` the data used.
+    Fitted model (NED, per window): ``dv/dt = g e3 - k thrust R e3 - D v + c`` with
+    ``D = d I`` (linear drag, 1/s; one coefficient: a climb at a constant rate makes a separate
+    vertical drag collinear with ``k``) and ``c = [c_n, c_e, 0]`` a constant horizontal
+    acceleration (m/s^2: estimate biases, wind). A constant vertical offset cannot be told apart from
+    ``k`` at a near-constant thrust: it is the hover-thrust estimate itself (``g - k thrust_hover = 0``). ``accel_per_thrust_m_s2`` is ``k`` (m/s^2 per unit
+    normalised thrust), ``hover_thrust`` = g / k, ``residual_rms_m_s2`` the RMS of the unexplained
+    acceleration over ``intervals`` windows.
     """
 
     accel_per_thrust_m_s2: float
     hover_thrust: float
     residual_rms_m_s2: float
     intervals: int
+    drag_1_s: tuple[float, float] = (0.0, 0.0)  # (horizontal, vertical)
+    offset_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def describe(self) -> dict[str, Any]:
         return {"accel_per_thrust_m_s2": self.accel_per_thrust_m_s2, "hover_thrust": self.hover_thrust,
-                "residual_rms_m_s2": self.residual_rms_m_s2, "intervals": self.intervals}
+                "residual_rms_m_s2": self.residual_rms_m_s2, "intervals": self.intervals,
+                "drag_horizontal_1_s": self.drag_1_s[0], "drag_vertical_1_s": self.drag_1_s[1],
+                "offset_ned_m_s2": list(self.offset_m_s2)}
+
+
+#: the thrust-gain fit integrates over windows of about this length (s): the velocity noise at the
+#: window ends then enters the regressors (window means) only through a few samples out of many
+GAIN_WINDOW_S = 0.5
+
+
+def _gain_rows(t: FloatArray, v: FloatArray, tb: FloatArray, window_s: float, g: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Design rows (3 per window) for ``[k, d, c_n, c_e]``, right-hand sides and window lengths."""
+    h = np.diff(t)
+    s_tb = np.concatenate([np.zeros((1, 3)), np.cumsum(tb * h[:, None], axis=0)])
+    s_v = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * h[:, None], axis=0)])
+    edges = np.unique(np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, window_s)))
+    edges = edges[edges < len(t)]
+    if edges[-1] != len(t) - 1:
+        edges = np.append(edges, len(t) - 1)
+    i0, i1 = edges[:-1], edges[1:]
+    dt = t[i1] - t[i0]
+    itb, iv = s_tb[i1] - s_tb[i0], s_v[i1] - s_v[i0]
+    rhs = (v[i1] - v[i0]) - g * E3 * dt[:, None]
+    A = np.zeros((len(dt), 3, 4))
+    A[:, :, 0] = -itb
+    A[:, :, 1] = -iv
+    A[:, 0, 2], A[:, 1, 3] = dt, dt
+    return A.reshape(-1, 4), rhs.reshape(-1), np.repeat(dt, 3)
 
 
 def estimate_thrust_gain(
-    pieces: list[tuple[FloatArray, FloatArray, FloatArray]], gravity_m_s2: float = GRAVITY_M_S2
+    pieces: list[tuple[FloatArray, FloatArray, FloatArray]], gravity_m_s2: float = GRAVITY_M_S2,
+    window_s: float = GAIN_WINDOW_S,
 ) -> ThrustGain:
-    """Least-squares ``k`` from ``(t (N,), v_ned (N, 3), thrust_axis_mean (N-1, 3))`` pieces.
+    """Least-squares ``k``, drag and offsets from ``(t (N,), v_ned (N, 3), thrust_axis_mean (N-1, 3))`` pieces.
 
-    Over every telemetry interval ``v[i+1] - v[i] - g e3 h = -k h <thrust b3>``; one scalar
-    unknown, so the fit is exact on a noise-free vehicle without drag and unbiased with
-    zero-mean velocity noise. DataError when the thrust never acted.
+    Over windows of ``window_s``: ``v(t1) - v(t0) - g e3 (t1 - t0) = -k int thrust b3 - D int v + c (t1 - t0)``,
+    integrals exact for the held thrust and trapezoidal for v. Nothing assumes drag-free flight: on a
+    vehicle with linear drag a fit without ``D`` underestimates ``k`` (PX4 SIH: 18.3 instead of 19.98).
+    DataError when the thrust never acted or the gain is implausible.
     """
-    num = den = 0.0
-    dv_all, s_all = [], []
+    rows, rhs, dts = [], [], []
     for t, v, tb in pieces:
-        h = np.diff(np.asarray(t, float))[:, None]
-        dv = np.diff(np.asarray(v, float), axis=0) - gravity_m_s2 * E3 * h
-        s = np.asarray(tb, float) * h
-        num += float(np.sum(s * dv))
-        den += float(np.sum(s * s))
-        dv_all.append(dv / h)
-        s_all.append(s / h)
-    if not den > 0:
+        t, v, tb = np.asarray(t, float), np.asarray(v, float), np.asarray(tb, float)
+        if len(t) < 3:
+            continue
+        A, b, dt = _gain_rows(t, v, tb, window_s, gravity_m_s2)
+        rows.append(A), rhs.append(b), dts.append(dt)
+    if not rows or not np.any(np.concatenate(rows)[:, 0]):
         raise DataError("no thrust acted in the data: cannot estimate the hover thrust")
-    k = -num / den
+    A, b, dt = np.concatenate(rows), np.concatenate(rhs), np.concatenate(dts)
+    if A.shape[0] < 3 * 4:
+        raise DataError(f"too little data to estimate the thrust gain ({A.shape[0] // 3} windows of {window_s:g} s)")
+    theta = np.linalg.lstsq(A / dt[:, None], b / dt, rcond=None)[0]
+    k = float(theta[0])
     if not k > gravity_m_s2:
         raise DataError(f"implausible thrust gain {k:.3g} m/s^2 per unit thrust (hover thrust would be >= 1)")
-    resid = np.concatenate(dv_all) + k * np.concatenate(s_all)
-    return ThrustGain(k, gravity_m_s2 / k, float(np.sqrt(np.mean(np.sum(resid**2, axis=1)))), int(len(resid)))
+    resid = (A @ theta - b) / dt
+    return ThrustGain(k, gravity_m_s2 / k, float(np.sqrt(3 * np.mean(resid**2))), int(len(resid) // 3),
+                      (float(theta[1]), float(theta[1])), (float(theta[2]), float(theta[3]), 0.0))
 
 
 # -- training settings ----------------------------------------------------------------------------
@@ -195,6 +233,8 @@ class LoopSettings:
     per_axis: bool = False  # attitude: learn roll, pitch, yaw separately (see DEFAULTS)
     keep_unconverged: bool = False  # keep a law whose policy iteration did not converge
     smooth_hz: float = 0.0  # zero-phase low-pass of the measured states before training (Hz; 0 = off)
+    q_inner: tuple[float, float] = (0.01, 1e-4)  # autopilot path: weight on the inner states (a, adot) per axis
+    offsets: bool = True  # autopilot path: a constant in the bases (learns constant input offsets)
 
     def Q_matrix(self) -> FloatArray:
         return np.diag(np.asarray(self.Q_e, float))
@@ -206,7 +246,7 @@ class LoopSettings:
         return {"Q_e_diag": list(self.Q_e), "R_diag": list(self.R), "lambda": self.discount,
                 "critic_degrees": list(self.critic_degrees), "actor_degrees": list(self.actor_degrees),
                 "window_s": self.window_s, "tol": self.tol, "max_iter": self.max_iter, "per_axis": self.per_axis,
-                "smooth_hz": self.smooth_hz}
+                "smooth_hz": self.smooth_hz, "q_inner": list(self.q_inner), "offsets": self.offsets}
 
 
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)

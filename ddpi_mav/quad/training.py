@@ -104,15 +104,31 @@ def train_laws(
 
 # -- fitting one loop -------------------------------------------------------------------------------
 def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, say) -> ControlLaw:
-    """The position law from the tracking segments of every log (realised u_p, gain estimated first)."""
-    pieces = [(d, p) for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
-    _enough("position", [p.t_s for _, p in pieces])
-    gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for _, p in pieces])
+    """The position law from the tracking segments of every log (thrust gain, drag and offsets estimated first).
+
+    Autopilot-path logs (attitude set-points): the commanded-input formulation with the inner loop's
+    state (:mod:`ddpi_mav.quad.commanded`); torque logs: the realised input (the double integrator).
+    """
+    autopilot = all(d.torque is None and d.thrust.q_wxyz is not None for d in data)
+    if autopilot:
+        cpieces = [c for d in data for c in dataset.commanded_pieces(d, settings.smooth_hz)]
+        pieces = [c.piece for c in cpieces]
+    else:
+        pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
+    _enough("position", [p.t_s for p in pieces])
+    gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
     say(f"position loop: thrust gain {gain.accel_per_thrust_m_s2:.5f} m/s^2 per unit thrust (hover thrust "
-        f"{gain.hover_thrust:.5f}), residual {gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} intervals")
-    trajs = dataset.position_trajectories([p for _, p in pieces], gain)
+        f"{gain.hover_thrust:.5f}), linear drag {gain.drag_1_s[0]:.3f} / {gain.drag_1_s[1]:.3f} 1/s (horizontal / "
+        f"vertical), offset {', '.join(f'{c:+.3f}' for c in gain.offset_m_s2)} m/s^2 NED; residual "
+        f"{gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} windows")
     gains = _behaviour("position", data)
-    law = _fit_loop("position", trajs, settings, gains, tuple(range(12)), (0, 1, 2), say, "position")
+    if autopilot:
+        from ddpi_mav.quad.commanded_fit import fit_commanded
+
+        law = fit_commanded(dataset.commanded_trajectories(cpieces, gain), settings, gains, say)
+    else:
+        law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
+                        (0, 1, 2), say, "position")
     diag = {**law.diagnostics, "thrust_gain": gain.describe()}
     return _replace(law, hover_thrust=gain.hover_thrust, accel_per_thrust_m_s2=gain.accel_per_thrust_m_s2,
                     diagnostics=diag, logs=tuple(_log_refs(data)))
@@ -210,8 +226,8 @@ def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], n
             "this loop (for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help)")
 
 
-def _combine(parts: list[ControlLaw]) -> ControlLaw:
-    """One attitude law from per-axis laws: bases side by side, each axis's weights in its input column."""
+def _combine(parts: list[ControlLaw], axis_names: tuple[str, ...] = ("roll", "pitch", "yaw")) -> ControlLaw:
+    """One law from per-axis laws: bases side by side, each axis's weights in its input column."""
     act = np.concatenate([p.actor_exponents for p in parts])
     W = np.concatenate([p.actor_weights for p in parts])
     crit = np.concatenate([p.critic_exponents for p in parts])
@@ -222,7 +238,7 @@ def _combine(parts: list[ControlLaw]) -> ControlLaw:
                   "residual": max((p.convergence[i]["residual"] for p in parts if i < len(p.convergence)), default=0.0)}
                  for i in range(n_it))
     axes = {name: {"iterations": p.iterations, "converged": p.converged, **p.diagnostics}
-            for name, p in zip(("roll", "pitch", "yaw"), parts)}
+            for name, p in zip(axis_names, parts)}
     diag = {"structure": "per-axis", "axes": axes,
             "rank": sum(p.diagnostics["rank"] for p in parts), "unknowns": sum(p.diagnostics["unknowns"] for p in parts),
             "condition": max(p.diagnostics["condition"] for p in parts), "windows": min(p.diagnostics["windows"] for p in parts),

@@ -57,13 +57,35 @@ def _exact_flight(k_true, n=300, seed=1):
 
 
 def test_thrust_gain_is_recovered_from_velocities():
-    t, v, tb = _exact_flight(19.6)
+    t, v, tb = _exact_flight(19.6, n=3000)
     gain = loops.estimate_thrust_gain([(t, v, tb)])
-    assert gain.accel_per_thrust_m_s2 == pytest.approx(19.6, rel=1e-12)
-    assert gain.hover_thrust == pytest.approx(G / 19.6, rel=1e-12)
-    assert gain.residual_rms_m_s2 < 1e-9 and gain.intervals == len(t) - 1
+    assert gain.accel_per_thrust_m_s2 == pytest.approx(19.6, rel=1e-9)
+    assert gain.hover_thrust == pytest.approx(G / 19.6, rel=1e-9)
+    assert gain.residual_rms_m_s2 < 1e-6 and gain.intervals == 24
+    np.testing.assert_allclose(gain.drag_1_s, 0.0, atol=1e-6)
+    np.testing.assert_allclose(gain.offset_m_s2, 0.0, atol=1e-6)
     with pytest.raises(DataError, match="no thrust"):
         loops.estimate_thrust_gain([(t, v, np.zeros_like(tb))])
+
+
+def test_thrust_gain_fit_does_not_assume_drag_free_flight():
+    """dv/dt = g e3 - k T b3 - D v + c, integrated finely: k, the drag and the offset come back."""
+    rng = np.random.default_rng(3)
+    h, n = 0.001, 20000
+    t = np.arange(n) * h
+    euler = np.stack([0.2 * np.sin(1.3 * t), 0.2 * np.cos(0.7 * t), 0.0 * t], -1)
+    b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
+    thrust = 0.5 + 0.05 * np.sin(2.1 * t) + 0.01 * rng.normal(size=n)
+    k, drag, c = 19.98, np.array([1.0, 1.0, 1.0]), np.array([0.2, -0.1, 0.0])
+    tb = loops.thrust_axis_means(t, b3, t, thrust)
+    v = np.zeros((n, 3))
+    for i in range(n - 1):  # exact step of the linear ODE with the interval's mean input
+        f = G * loops.E3 - k * tb[i] + c
+        v[i + 1] = f / drag + (v[i] - f / drag) * np.exp(-drag * h)
+    gain = loops.estimate_thrust_gain([(t[::4], v[::4], tb[:n - 4].reshape(-1, 4, 3).mean(axis=1))])
+    assert gain.accel_per_thrust_m_s2 == pytest.approx(k, rel=2e-3)
+    np.testing.assert_allclose(gain.drag_1_s, (1.0, 1.0), atol=5e-3)
+    np.testing.assert_allclose(gain.offset_m_s2, c, atol=2e-2)
 
 
 def test_realised_accel_matches_the_cascade_mapping():

@@ -1,0 +1,89 @@
+"""Policy iteration for the autopilot-path position loop (commanded input, inner-loop state), per axis.
+
+Each NED axis is learned on its own variables of the 18-value augmented state
+(:func:`ddpi_mav.quad.commanded.axis_variables`): north and east on ``[e_p, e_v, a, adot, v_d, a_d]``
+with the commanded acceleration as input, down on ``[e_p, e_v, v_d, a_d]`` with the realised one.
+The bases carry a constant (actor) and linear terms (critic) so that constant offsets (estimate
+biases, wind, a hover-thrust error) are learned, not assumed away; the learned constant input is
+reported per axis. Cost: ``Q_e`` on ``[e_p, e_v]``, ``settings.q_inner`` on ``[a, adot]``, ``R``, lambda.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ddpi_mav.errors import InsufficientExcitationError
+from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
+from ddpi_mav.learn.laws import ControlLaw
+from ddpi_mav.quad import commanded, loops
+from ddpi_mav.quad.training import _check_fit, _check_value, _combine
+
+AXES = ("north", "east", "down")
+
+
+def _active(X_all: np.ndarray, variables: tuple[int, ...]) -> tuple[list[int], dict[str, str]]:
+    """Error and inner variables always; reference variables unless constant on the data."""
+    active, excluded = [], {}
+    for j in variables:
+        if j < 12 or np.ptp(X_all[:, j]) > loops.CONSTANT_SPAN:
+            active.append(j)
+        else:
+            excluded[commanded.STATE_NAMES[j]] = f"constant on the data ({X_all[0, j]:.6g})"
+    return active, excluded
+
+
+def _cost(settings: loops.LoopSettings, axis: int) -> np.ndarray:
+    Q = np.zeros((commanded.WIDTH, commanded.WIDTH))
+    q_e = np.asarray(settings.Q_e, float)
+    Q[2 * axis, 2 * axis], Q[2 * axis + 1, 2 * axis + 1] = q_e[2 * axis], q_e[2 * axis + 1]
+    if axis in commanded.HORIZONTAL:
+        Q[6 + 2 * axis, 6 + 2 * axis], Q[7 + 2 * axis, 7 + 2 * axis] = settings.q_inner
+    return Q
+
+
+def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis: int, say) -> ControlLaw:
+    """The law of one axis (its input column only)."""
+    label = f"position/{AXES[axis]}"
+    X_all = np.concatenate([t.X for t in trajs])
+    active, excluded = _active(X_all, commanded.axis_variables(axis))
+    offsets = (0,) if settings.offsets else ()
+    crit = loops.basis_exponents(active, ((0, 1) if settings.offsets else ()) + settings.critic_degrees, commanded.WIDTH)
+    act = loops.basis_exponents(active, offsets + settings.actor_degrees, commanded.WIDTH)
+    W0 = loops.pd_initial_weights(act, gains[0], gains[1], (axis,))
+    R = settings.R_matrix()[np.ix_([axis], [axis])]
+    say(f"{label}: {len(active)} variables, {crit.shape[0]} critic + {act.shape[0]} actor unknowns"
+        + (f"; excluded {', '.join(excluded)}" if excluded else ""))
+    say(f"  {'iter':>4}  {'weight change':>13}  {'residual':>10}")
+    trainer = PolicyIterationTrainer(
+        _cost(settings, axis), R, settings.discount, PolynomialBasis.from_exponents(crit),
+        PolynomialBasis.from_exponents(act), W0, window_s=settings.window_s, tol=settings.tol,
+        max_iter=settings.max_iter, var_names=list(commanded.STATE_NAMES),
+        on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
+    try:
+        trainer.fit([Trajectory(t.t, t.X, t.u[:, [axis]]) for t in trajs])
+    except InsufficientExcitationError as error:
+        raise type(error)(f"{label}: {error}") from None
+    name = loops.POSITION_INPUT_NAMES[axis]
+    _check_fit(trainer, [name], settings, f"{label}: ")
+    _check_value(crit, trainer.critic_weights_, [2 * axis, 2 * axis + 1], list(commanded.STATE_NAMES[2 * axis:2 * axis + 2]), f"{label}: ")
+    W = np.zeros((act.shape[0], 3))
+    W[:, axis] = trainer.actor_weights_[:, 0]
+    const = float(W[np.flatnonzero(act.sum(axis=1) == 0)[0], axis]) if settings.offsets else 0.0
+    diag = {**trainer.diagnostics_, "excluded_variables": excluded, "constant_input_m_s2": const,
+            "initial_policy": {"kp": list(gains[0]), "kd": list(gains[1])}}
+    return ControlLaw(loop="position", state_names=commanded.STATE_NAMES, state_units=commanded.STATE_UNITS,
+                      input_names=loops.POSITION_INPUT_NAMES, input_units=loops.POSITION_INPUT_UNITS,
+                      actor_exponents=act, actor_weights=W, critic_exponents=crit, critic_weights=trainer.critic_weights_,
+                      Q_e=settings.Q_matrix(), R=settings.R_matrix(), discount=settings.discount, hover_thrust=0.5,
+                      iterations=trainer.n_iter_, converged=bool(trainer.converged_), convergence=tuple(trainer.history_),
+                      diagnostics=diag, settings=settings.describe(), formulation=commanded.FORMULATION)
+
+
+def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say) -> ControlLaw:
+    """The three axes, combined into one 18-state law (bases side by side)."""
+    parts = [fit_axis(trajs, settings, gains, axis, say) for axis in range(3)]
+    law = _combine(parts, AXES)
+    offsets = [p.diagnostics["constant_input_m_s2"] for p in parts]
+    say("position loop: learned constant input (offsets: bias, wind, hover-thrust error) "
+        + ", ".join(f"{a} {c:+.3f}" for a, c in zip(AXES, offsets)) + " m/s^2")
+    return law
