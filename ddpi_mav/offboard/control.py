@@ -84,6 +84,7 @@ class CascadeController:
     inner: str = "autopilot"
     exploration: Exploration = field(default_factory=Exploration)
     _last: tuple[float, FloatArray, FloatArray] | None = field(default=None, init=False, repr=False)
+    _thrust: float = field(default=0.5, init=False, repr=False)  # the last thrust set-point (the one in force)
 
     def __post_init__(self) -> None:
         if self.inner not in INNER_MODES:
@@ -93,10 +94,14 @@ class CascadeController:
         """One step; ``t_explore_s`` is the exploration time (None: no exploration this step)."""
         explore = t_explore_s is not None
         e_pos = self.exploration.position_at(t_explore_s) if explore else np.zeros(3)
+        observe = getattr(self.policy, "observe", None)
+        if observe is not None:  # a law that feeds back the inner loop's state (autopilot path)
+            observe(state.euler_rad, state.omega_frd_rad_s, self._thrust)
         u_cmd = np.asarray(self.policy.position_input(state.x_p(), ref.x_d(), ref.a_ned_m_s2), float) + e_pos
         u_sat = limit_tilt(u_cmd, self.limits)
         q_d, thrust_raw = thrust_attitude_from_accel(u_sat, float(ref.yaw_rad), self.policy.hover_thrust)
         thrust = float(clip_thrust(thrust_raw, self.limits))
+        self._thrust = thrust
         euler_d, rate_d = self._attitude_reference(state.t_boot_s, q_d)
         torque = e_att = None
         saturated = bool(np.any(np.abs(u_sat - u_cmd) > 1e-12) or abs(thrust - float(thrust_raw)) > 1e-12)

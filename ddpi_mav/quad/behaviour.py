@@ -23,6 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ddpi_mav.errors import ConfigError
 from ddpi_mav.frames import wrap_pi
+from ddpi_mav.quad import commanded
+from ddpi_mav.quad.cascade import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[float, float]
@@ -216,11 +218,24 @@ class LearnedPolicy:
         self.hover_thrust = float(position.hover_thrust) if position is not None and position.hover_thrust else \
             self.fallback.hover_thrust
 
+    def observe(self, euler_rad: FloatArray, omega_frd_rad_s: FloatArray, thrust: float) -> None:
+        """The measured attitude (rad), body rates (rad/s) and the thrust in force (normalised), before a step.
+
+        A commanded-formulation position law (autopilot path) feeds back the realised acceleration and
+        its rate built from them (:func:`ddpi_mav.quad.commanded.inner_state`); others ignore it.
+        """
+        self._inner_inputs = (np.asarray(euler_rad, float), np.asarray(omega_frd_rad_s, float), float(thrust))
+
     def position_input(self, x_p, x_pd, a_d_ned_m_s2):
         law = self.laws.position
         if law is None:
             return self.fallback.position_input(x_p, x_pd, a_d_ned_m_s2)
         x_p, x_pd = np.asarray(x_p, float), np.asarray(x_pd, float)
+        if law.formulation == commanded.FORMULATION:
+            euler, omega, thrust = getattr(self, "_inner_inputs", (np.zeros(3), np.zeros(3), self.hover_thrust))
+            k = law.accel_per_thrust_m_s2 or GRAVITY_M_S2 / self.hover_thrust
+            inner = commanded.inner_state(thrust, euler, omega, k)
+            return np.asarray(law.act(commanded.augmented(x_p, x_pd, a_d_ned_m_s2, inner)), float)
         return np.asarray(law.act(np.concatenate([x_p - x_pd, x_pd])), float)
 
     def attitude_input(self, x_a, x_ad):

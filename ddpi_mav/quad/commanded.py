@@ -79,3 +79,36 @@ def commanded_accel(thrust_sp: ArrayLike, q_sp_wxyz: ArrayLike, accel_per_thrust
     """The commanded ``u_c = g e3 - k thrust_sp R(q_sp) e3`` (NED, m/s^2) of attitude set-points; (..., 3)."""
     b3 = frames.rotation_from_quat(np.asarray(q_sp_wxyz, float))[..., :, 2]
     return gravity_m_s2 * E3 - accel_per_thrust_m_s2 * np.asarray(thrust_sp, float)[..., None] * b3
+
+
+#: candidate dead times of the attitude loop (s): 0 to 150 ms on PX4's 4 ms grid
+DELAY_CANDIDATES_S = np.arange(0.0, 0.1501, 0.004)
+
+
+def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
+    """Relative residual of ``a[k+1] = c1 a[k] + c2 a[k-1] + c3 u[k] + c4 u[k-1] + c0`` (one axis, ARX(2, 2)).
+
+    ``a`` (N,) the realised acceleration at the samples, ``u`` (N-1,) the commanded one held over each
+    interval (shifted by a candidate dead time): the shift that explains ``a`` best is the dead time.
+    """
+    A = np.stack([a[1:-1], a[:-2], u[1:], u[:-1], np.ones(len(a) - 2)], axis=-1)
+    y = a[2:]
+    theta = np.linalg.lstsq(A, y, rcond=None)[0]
+    return float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
+
+
+#: the commanded formulation is used when the realised horizontal acceleration misses the commanded one
+#: by more than this fraction (RMS): an inner loop that slow is part of the position loop's plant
+#: (measured: PX4 SIH 0.22-0.34; the stub's default vehicle 0.04-0.05, where the commanded input is
+#: nearly a function of the state and the realised formulation is exact)
+INNER_MISMATCH_LIMIT = 0.1
+
+
+def inner_mismatch(X: FloatArray, u: FloatArray) -> float:
+    """RMS of (realised - commanded) horizontal acceleration relative to the commanded one's spread.
+
+    ``X`` (N, 18) augmented states, ``u`` (N-1, 3) commanded inputs held over the intervals.
+    """
+    a = 0.5 * (X[1:, [6, 8]] + X[:-1, [6, 8]])
+    c = u[:, :2]
+    return float(np.sqrt(np.mean((a - c) ** 2)) / max(float(np.sqrt(np.mean((c - c.mean(0)) ** 2))), 1e-300))

@@ -57,7 +57,8 @@ def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis:
     trainer = PolicyIterationTrainer(
         _cost(settings, axis), R, settings.discount, PolynomialBasis.from_exponents(crit),
         PolynomialBasis.from_exponents(act), W0, window_s=settings.window_s, tol=settings.tol,
-        max_iter=settings.max_iter, var_names=list(commanded.STATE_NAMES),
+        max_iter=settings.max_iter, var_names=list(commanded.STATE_NAMES), estimator=settings.estimator,
+        stride_s=settings.stride_s, iv_lag_s=settings.iv_lag_s,
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
     try:
         trainer.fit([Trajectory(t.t, t.X, t.u[:, [axis]]) for t in trajs])

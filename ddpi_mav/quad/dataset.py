@@ -336,7 +336,23 @@ def _segment_masks(data: FlightData, t: FloatArray, inputs: Inputs) -> list[NDAr
     return [k for k in masks if k.sum() >= 3]
 
 
-def _position_segments(data: FlightData, smooth_hz: float):
+def kinematic_velocity(t: FloatArray, p: FloatArray, v: FloatArray, cutoff_hz: float) -> FloatArray:
+    """Velocity made consistent with the position: ``v + d/dt LP(p - p0 - int v)`` (NED, m/s).
+
+    An estimator's position and velocity need not integrate to each other (PX4 EKF2 on SIH: the
+    position drifts 0.8-1.3 m (1 sigma) from the integrated velocity over 60 s, 25-40 % of the
+    position change over 0.1 s), while the position loop's data must obey ``p' = v``. The slow part
+    of the mismatch (zero-phase low-pass at ``cutoff_hz``) is moved into the velocity; its fast part
+    (noise) is left out. ``cutoff_hz <= 0``: ``v`` unchanged.
+    """
+    if cutoff_hz <= 0 or len(t) < 3:
+        return v
+    h = np.diff(t)[:, None]
+    drift = p - p[0] - np.concatenate([np.zeros((1, p.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * h, axis=0)])
+    return v + np.gradient(lowpass_zero_phase(t, drift, cutoff_hz), t, axis=0)
+
+
+def _position_segments(data: FlightData, smooth_hz: float, kinematic_hz: float = 0.0):
     """Per segment on the position grid: t, p, v, euler, body rates, <thrust b3> per interval, p_d, v_d."""
     euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
     omega_all = _on_grid(data.t_att_s, data.omega_frd_rad_s, data.t_pos_s)
@@ -344,6 +360,7 @@ def _position_segments(data: FlightData, smooth_hz: float):
         span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
         t = data.t_pos_s[span]
         p, v, euler, omega = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all, omega_all))
+        v = kinematic_velocity(t, p, v, kinematic_hz)
         b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
         tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
         i = np.flatnonzero(keep)
@@ -379,14 +396,15 @@ class CommandedPiece:
     setpoints: Inputs
 
 
-def commanded_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[CommandedPiece]:
-    """Autopilot-path segments; DataError when the log holds no attitude set-points (a torque log)."""
+def commanded_pieces(data: FlightData, smooth_hz: float = 0.0, kinematic_hz: float = 0.0) -> list[CommandedPiece]:
+    """Autopilot-path segments (velocity made consistent with the position at ``kinematic_hz``,
+    :func:`kinematic_velocity`); DataError when the log holds no attitude set-points (a torque log)."""
     sp = data.thrust
     if sp.q_wxyz is None or data.torque is not None:
         raise DataError(f"{data.source}: no attitude set-points (flown with --inner {data.inner or 'torque'}); "
                         "the commanded-input position loop needs an --inner autopilot log")
     out = []
-    for t, p, v, euler, omega, tb, p_d, v_d in _position_segments(data, smooth_hz):
+    for t, p, v, euler, omega, tb, p_d, v_d in _position_segments(data, smooth_hz, kinematic_hz):
         j = np.clip(np.searchsorted(sp.t_s, t, side="right") - 1, 0, len(sp) - 1)
         a_d = _on_grid(data.t_ref_s, np.nan_to_num(data.ref_a_ned_m_s2), t)
         piece = PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
@@ -394,16 +412,39 @@ def commanded_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[Commanded
     return out
 
 
-def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> list[Trajectory]:
-    """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal, realised vertical."""
+def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float) -> FloatArray:
+    """Commanded acceleration held over each interval, the set-points acting ``delay_s`` after they took effect."""
+    sp = c.setpoints
+    return loops.hold_means(c.piece.t_s, sp.t_s + delay_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
+
+
+def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, dict[str, float]]:
+    """The attitude loop's dead time (s): the shift of the commanded input that best explains the realised
+    horizontal acceleration (:func:`ddpi_mav.quad.commanded.delay_fit_residual`, summed over axes and pieces)."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    scores = []
+    for tau in commanded.DELAY_CANDIDATES_S:
+        total = 0.0
+        for c, x in zip(pieces, inner):
+            u = _commanded_inputs(c, k, float(tau))
+            total += sum(commanded.delay_fit_residual(c.piece.t_s, x[:, 2 * ax], u[:, ax]) ** 2 for ax in commanded.HORIZONTAL)
+        scores.append(total)
+    best = int(np.argmin(scores))
+    return float(commanded.DELAY_CANDIDATES_S[best]), {"residual_at_best": float(np.sqrt(scores[best])),
+                                                       "residual_at_zero": float(np.sqrt(scores[0]))}
+
+
+def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:
+    """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal (acting ``delay_s``
+    after the set-point took effect: the inner loop's dead time), realised vertical."""
     out = []
     k = gain.accel_per_thrust_m_s2
     for c in pieces:
-        p, sp = c.piece, c.setpoints
+        p = c.piece
         inner = commanded.inner_state(c.thrust, c.euler, c.omega, k)
         X = commanded.augmented(p.x_p, p.x_pd, c.a_d, inner)
-        u_c = loops.hold_means(p.t_s, sp.t_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
-        u = u_c.copy()
+        u = _commanded_inputs(c, k, delay_s)
         u[:, 2] = loops.realised_accel(p.thrust_axis, k)[:, 2]
         out.append(Trajectory(p.t_s, X, u))
     return out

@@ -23,7 +23,7 @@ from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
 from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
-from ddpi_mav.quad import loops
+from ddpi_mav.quad import commanded, loops
 
 #: relative tolerance on a negative eigenvalue of the learned value's error block (numerical noise is ~1e-5)
 VALUE_PD_RTOL = 1e-3
@@ -111,12 +111,23 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     """
     autopilot = all(d.torque is None and d.thrust.q_wxyz is not None for d in data)
     if autopilot:
-        cpieces = [c for d in data for c in dataset.commanded_pieces(d, settings.smooth_hz)]
+        cpieces = [c for d in data for c in dataset.commanded_pieces(d, settings.smooth_hz, settings.kinematic_hz)]
         pieces = [c.piece for c in cpieces]
     else:
         pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
     _enough("position", [p.t_s for p in pieces])
     gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
+    mismatch = None
+    if autopilot:
+        trajs = dataset.commanded_trajectories(cpieces, gain)
+        mismatch = commanded.inner_mismatch(np.concatenate([t.X for t in trajs]), np.concatenate([t.u for t in trajs]))
+        autopilot = mismatch > commanded.INNER_MISMATCH_LIMIT
+        say(f"position loop: the realised acceleration misses the commanded one by {mismatch:.3f} (RMS, relative): "
+            + ("the attitude loop is part of the plant, learning from the commanded input" if autopilot else
+               f"at most {commanded.INNER_MISMATCH_LIMIT:g}, learning from the realised input (the double integrator)"))
+        pieces = [c.piece for c in cpieces]
+        if not autopilot:  # the realised formulation with the measured velocity, as on the torque path
+            pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
     say(f"position loop: thrust gain {gain.accel_per_thrust_m_s2:.5f} m/s^2 per unit thrust (hover thrust "
         f"{gain.hover_thrust:.5f}), linear drag {gain.drag_1_s[0]:.3f} / {gain.drag_1_s[1]:.3f} 1/s (horizontal / "
         f"vertical), offset {', '.join(f'{c:+.3f}' for c in gain.offset_m_s2)} m/s^2 NED; residual "
@@ -125,11 +136,15 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     if autopilot:
         from ddpi_mav.quad.commanded_fit import fit_commanded
 
-        law = fit_commanded(dataset.commanded_trajectories(cpieces, gain), settings, gains, say)
+        delay, fit = dataset.estimate_delay(cpieces, gain)
+        say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
+            f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift)")
+        law = fit_commanded(dataset.commanded_trajectories(cpieces, gain, delay), settings, gains, say)
+        law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
         law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
                         (0, 1, 2), say, "position")
-    diag = {**law.diagnostics, "thrust_gain": gain.describe()}
+    diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_mismatch": mismatch}
     return _replace(law, hover_thrust=gain.hover_thrust, accel_per_thrust_m_s2=gain.accel_per_thrust_m_s2,
                     diagnostics=diag, logs=tuple(_log_refs(data)))
 
