@@ -74,6 +74,9 @@ class Allocator:
     def motors(self, thrust: float, torque: tuple[float, float, float]) -> list[float]:
         """Motor commands 0..1 for collective ``thrust`` (0..1) and ``torque`` (roll, pitch, yaw set-points)."""
         r, p, y = torque
+        sp = [thrust + a * r + b * p + c * y for a, b, c in zip(self.roll, self.pitch, self.yaw)]
+        if min(sp) >= 0.0 and max(sp) <= 1.0:
+            return sp  # nothing saturates: every desaturation step below leaves the mix unchanged
         sp = [thrust + a * r + b * p for a, b in zip(self.roll, self.pitch)]
         _desaturate(sp, self.down, True)
         _desaturate(sp, self.roll)

@@ -246,7 +246,9 @@ class Autopilot:
                 self.disarm(t, reason="auto preflight disarming")
             elif f.took_off and land > 0 and f.landed_since_s is not None and t - f.landed_since_s >= land:
                 self.disarm(t, reason="auto disarm on land")
-        if self.mode is Mode.TAKEOFF and self.armed and abs(x[2] - self._takeoff_d) < TAKEOFF_ACCEPT_M:
+        accept = self.params.get("NAV_MC_ALT_RAD")  # PX4's altitude acceptance, where the table has it
+        accept_m = accept.value if accept is not None else TAKEOFF_ACCEPT_M
+        if self.mode is Mode.TAKEOFF and self.armed and abs(x[2] - self._takeoff_d) < accept_m:
             self._enter(Mode.HOLD)
             self._hold = ((self._hold[0][0], self._hold[0][1], self._takeoff_d), self._hold[1])
 

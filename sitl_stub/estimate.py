@@ -10,7 +10,8 @@ filter: every PX4 loop tick (``dt_s``, 4 ms) it draws
 * velocity: Gauss-Markov errors; position: the integral of the velocity error pulled back by a
   GPS-like correction (time constant ``pos_tau_s``) plus a slow Gauss-Markov wander.
 
-Gauss-Markov processes start from their stationary distribution. The figures are calibrated against
+Every error starts at zero at boot (the estimator is aligned on the ground) and builds up over its
+time constant. The figures are calibrated against
 a PX4 v1.14 SITL ULog (EKF2 vs SIH ground truth); see ``ErrorModel``.
 """
 
@@ -34,14 +35,14 @@ class ErrorModel:
 
     gyro_noise_rad_s: Vec3 = (0.14, 0.07, 0.03)  # SIH IMU noise
     gyro_cutoff_hz: float = 40.0  # IMU_GYRO_CUTOFF
-    att_sigma_rad: Vec3 = (math.radians(1.9), math.radians(1.2), math.radians(1.5))
+    att_sigma_rad: Vec3 = (math.radians(1.6), math.radians(1.1), math.radians(1.5))
     att_tau_s: float = 20.0
     att_white_rad: float = math.radians(0.1)
-    vel_sigma_m_s: Vec3 = (0.10, 0.20, 0.10)
+    vel_sigma_m_s: Vec3 = (0.15, 0.35, 0.18)  # EKF2 - SIH ground truth, 60 s spiral (PX4_MEASURED.md)
     vel_tau_s: float = 1.0
     vel_white_m_s: float = 0.01
     pos_tau_s: float = 1.5
-    wander_sigma_m: Vec3 = (0.15, 0.20, 0.15)
+    wander_sigma_m: Vec3 = (0.10, 0.10, 0.10)
     wander_tau_s: float = 20.0
     smooth_s: float = 1.0  # second-order smoothing of every Gauss-Markov error
     scale: float = 1.0
@@ -59,8 +60,8 @@ class _GaussMarkov:
         boost = math.sqrt((tau_s + smooth_s) / tau_s)
         self.b = [s * boost * math.sqrt(1.0 - self.a * self.a) for s in sigma]
         self.rng = rng
-        self.raw = [rng.gauss(0.0, s * boost) for s in sigma]
-        self.x = [r * math.sqrt(tau_s / (tau_s + smooth_s)) for r in self.raw]
+        self.raw = [0.0, 0.0, 0.0]  # aligned at boot: the errors build up over the first tau_s
+        self.x = [0.0, 0.0, 0.0]
 
     def step(self) -> list[float]:
         g, a, c, raw, x, b = self.rng.gauss, self.a, self.c, self.raw, self.x, self.b

@@ -43,7 +43,7 @@ PX4_EXTRA: tuple[tuple[str, float], ...] = (
     ("MC_RR_INT_LIM", 0.3), ("MC_PR_INT_LIM", 0.3), ("MC_YR_INT_LIM", 0.3),
     ("MPC_Z_VEL_D_ACC", 0.0), ("MPC_THR_XY_MARG", 0.3), ("MPC_VELD_LP", 5.0),
     ("MPC_ACC_HOR", 3.0), ("MPC_ACC_HOR_MAX", 5.0), ("MPC_ACC_UP_MAX", 4.0), ("MPC_ACC_DOWN_MAX", 3.0),
-    ("IMU_GYRO_CUTOFF", 40.0), ("IMU_DGYRO_CUTOFF", 30.0),
+    ("IMU_GYRO_CUTOFF", 40.0), ("IMU_DGYRO_CUTOFF", 30.0), ("NAV_MC_ALT_RAD", 0.8),
 )
 
 
