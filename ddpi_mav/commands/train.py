@@ -97,6 +97,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--window-s", type=_positive, default=None, metavar="T", help="integration window, s")
     g.add_argument("--smooth-hz", action="append", type=_per_loop(_non_negative, "--smooth-hz"), default=[],
                    metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training (0 = off)")
+    g.add_argument("--estimator", choices=("ols", "iv"), default=None,
+                   help="least squares (default) or instrumental variables (lagged windows as instruments)")
+    g.add_argument("--stride-s", type=_positive, default=None, metavar="S", help="spacing of window starts, s (overlap)")
+    g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S", help="iv: gap before the instrument window, s")
+    g.add_argument("--position-input", choices=("auto", "commanded", "realised"), default=None,
+                   help="autopilot logs: learn from the commanded input with the inner loop's state, or from the realised "
+                        "input (double integrator); auto (default) by the measured inner-loop mismatch (docs/autopilot_loop.md)")
+    g.add_argument("--kinematic-hz", type=_non_negative, default=None, metavar="F",
+                   help="autopilot path: make the velocity consistent with the position below F Hz (default 0.5; 0 = off)")
     g.add_argument("--seed-settings", action="store_true",
                    help="start from the seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop)")
     g.add_argument("--attitude-structure", choices=("per-axis", "joint"), default=None,
@@ -119,7 +128,9 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
         per_axis = None if args.attitude_structure is None else args.attitude_structure == "per-axis"
         out[loop] = loops.settings_with(s, Q_e=pick(args.qe), R=pick(args.r), discount=pick(args.discount),
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
-                                        smooth_hz=pick(args.smooth_hz),
+                                        smooth_hz=pick(args.smooth_hz), estimator=args.estimator, stride_s=args.stride_s,
+                                        iv_lag_s=args.iv_lag_s, kinematic_hz=args.kinematic_hz,
+                                        position_input=args.position_input,
                                         per_axis=per_axis if loop == "attitude" else None,
                                         keep_unconverged=True if args.keep_unconverged else None)
     return out

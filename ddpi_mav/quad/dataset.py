@@ -24,7 +24,7 @@ from ddpi_mav.flightlog import FlightLog
 from ddpi_mav.learn.moments import Trajectory
 from ddpi_mav.learn.smoothing import lowpass_zero_phase
 from ddpi_mav.link.px4_modes import decode_custom_mode
-from ddpi_mav.quad import commanded, loops
+from ddpi_mav.quad import loops
 
 FloatArray = NDArray[np.float64]
 #: MAV_TYPE of the multicopters whose loops these are (quad, hexa, octo, tri, dodeca)
@@ -324,7 +324,7 @@ def _reference_at(data: FlightData, t: FloatArray) -> tuple[FloatArray, FloatArr
     return _hermite(tk, p, v, t), _hermite(tk, v, a, t)
 
 
-def _on_grid(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
+def on_grid(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
     if t_src.shape == t.shape and np.array_equal(t_src, t):
         return values
     return np.stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])], -1)
@@ -352,10 +352,10 @@ def kinematic_velocity(t: FloatArray, p: FloatArray, v: FloatArray, cutoff_hz: f
     return v + np.gradient(lowpass_zero_phase(t, drift, cutoff_hz), t, axis=0)
 
 
-def _position_segments(data: FlightData, smooth_hz: float, kinematic_hz: float = 0.0):
+def position_segments(data: FlightData, smooth_hz: float, kinematic_hz: float = 0.0):
     """Per segment on the position grid: t, p, v, euler, body rates, <thrust b3> per interval, p_d, v_d."""
-    euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
-    omega_all = _on_grid(data.t_att_s, data.omega_frd_rad_s, data.t_pos_s)
+    euler_all = on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
+    omega_all = on_grid(data.t_att_s, data.omega_frd_rad_s, data.t_pos_s)
     for k in _segment_masks(data, data.t_pos_s, data.thrust):
         span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
         t = data.t_pos_s[span]
@@ -376,78 +376,7 @@ def position_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[PositionPi
     (zero phase, :func:`_smoothed_span`) before the realised input is built on them.
     """
     return [PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
-            for t, p, v, _, _, tb, p_d, v_d in _position_segments(data, smooth_hz)]
-
-
-@dataclass(frozen=True)
-class CommandedPiece:
-    """One segment of autopilot-path position data (:mod:`ddpi_mav.quad.commanded`) before the gain is known.
-
-    ``thrust`` (N,) is the applied thrust at each sample, ``euler`` / ``omega`` the measured attitude
-    (rad) and body rates (rad/s), ``a_d`` the reference acceleration (NED, m/s^2); ``setpoints`` the
-    applied attitude set-points (:class:`Inputs` with ``q_wxyz``).
-    """
-
-    piece: PositionPiece
-    a_d: FloatArray
-    thrust: FloatArray
-    euler: FloatArray
-    omega: FloatArray
-    setpoints: Inputs
-
-
-def commanded_pieces(data: FlightData, smooth_hz: float = 0.0, kinematic_hz: float = 0.0) -> list[CommandedPiece]:
-    """Autopilot-path segments (velocity made consistent with the position at ``kinematic_hz``,
-    :func:`kinematic_velocity`); DataError when the log holds no attitude set-points (a torque log)."""
-    sp = data.thrust
-    if sp.q_wxyz is None or data.torque is not None:
-        raise DataError(f"{data.source}: no attitude set-points (flown with --inner {data.inner or 'torque'}); "
-                        "the commanded-input position loop needs an --inner autopilot log")
-    out = []
-    for t, p, v, euler, omega, tb, p_d, v_d in _position_segments(data, smooth_hz, kinematic_hz):
-        j = np.clip(np.searchsorted(sp.t_s, t, side="right") - 1, 0, len(sp) - 1)
-        a_d = _on_grid(data.t_ref_s, np.nan_to_num(data.ref_a_ned_m_s2), t)
-        piece = PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
-        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp))
-    return out
-
-
-def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float) -> FloatArray:
-    """Commanded acceleration held over each interval, the set-points acting ``delay_s`` after they took effect."""
-    sp = c.setpoints
-    return loops.hold_means(c.piece.t_s, sp.t_s + delay_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
-
-
-def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, dict[str, float]]:
-    """The attitude loop's dead time (s): the shift of the commanded input that best explains the realised
-    horizontal acceleration (:func:`ddpi_mav.quad.commanded.delay_fit_residual`, summed over axes and pieces)."""
-    k = gain.accel_per_thrust_m_s2
-    inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
-    scores = []
-    for tau in commanded.DELAY_CANDIDATES_S:
-        total = 0.0
-        for c, x in zip(pieces, inner):
-            u = _commanded_inputs(c, k, float(tau))
-            total += sum(commanded.delay_fit_residual(c.piece.t_s, x[:, 2 * ax], u[:, ax]) ** 2 for ax in commanded.HORIZONTAL)
-        scores.append(total)
-    best = int(np.argmin(scores))
-    return float(commanded.DELAY_CANDIDATES_S[best]), {"residual_at_best": float(np.sqrt(scores[best])),
-                                                       "residual_at_zero": float(np.sqrt(scores[0]))}
-
-
-def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:
-    """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal (acting ``delay_s``
-    after the set-point took effect: the inner loop's dead time), realised vertical."""
-    out = []
-    k = gain.accel_per_thrust_m_s2
-    for c in pieces:
-        p = c.piece
-        inner = commanded.inner_state(c.thrust, c.euler, c.omega, k)
-        X = commanded.augmented(p.x_p, p.x_pd, c.a_d, inner)
-        u = _commanded_inputs(c, k, delay_s)
-        u[:, 2] = loops.realised_accel(p.thrust_axis, k)[:, 2]
-        out.append(Trajectory(p.t_s, X, u))
-    return out
+            for t, p, v, _, _, tb, p_d, v_d in position_segments(data, smooth_hz)]
 
 
 def _smoothed_span(t_all: FloatArray, k: NDArray[np.bool_], smooth_hz: float) -> tuple[slice, NDArray[np.bool_]]:
@@ -506,7 +435,7 @@ def attitude_trajectories(data: FlightData, smooth_hz: float = 0.0) -> list[Traj
         euler, omega = (lowpass_zero_phase(ts, a[span], smooth_hz) for a in (euler_all, data.omega_frd_rad_s))
         x = loops.attitude_state_from_body_rates(euler, omega)[keep]
         t = ts[keep]
-        e_d, r_d = _on_grid(data.t_ref_s[kr], ref_euler[kr], t), _on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
+        e_d, r_d = on_grid(data.t_ref_s[kr], ref_euler[kr], t), on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
         x_d = loops.attitude_state(frames.wrap_pi(e_d), r_d)
         u = loops.hold_means(ts, data.torque.t_s, data.torque.values)
         i = np.flatnonzero(keep)

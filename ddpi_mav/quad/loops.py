@@ -235,6 +235,7 @@ class LoopSettings:
     smooth_hz: float = 0.0  # zero-phase low-pass of the measured states before training (Hz; 0 = off)
     q_inner: tuple[float, float] = (0.01, 1e-4)  # autopilot path: weight on the inner states (a, adot) per axis
     offsets: bool = True  # autopilot path: a constant in the bases (learns constant input offsets)
+    position_input: str = "auto"  # autopilot logs: "auto" (by the inner-loop mismatch), "commanded" or "realised"
     kinematic_hz: float = 0.5  # autopilot path: velocity made consistent with the position below this (Hz; 0 = off)
     estimator: str = "ols"  # "ols" or "iv" (instrumental variables, ddpi_mav.learn.estimators)
     stride_s: float | None = None  # spacing of window starts (None: the window length, no overlap)
@@ -251,7 +252,7 @@ class LoopSettings:
                 "critic_degrees": list(self.critic_degrees), "actor_degrees": list(self.actor_degrees),
                 "window_s": self.window_s, "tol": self.tol, "max_iter": self.max_iter, "per_axis": self.per_axis,
                 "smooth_hz": self.smooth_hz, "q_inner": list(self.q_inner), "offsets": self.offsets,
-                "kinematic_hz": self.kinematic_hz, "estimator": self.estimator, "stride_s": self.stride_s, "iv_lag_s": self.iv_lag_s}
+                "position_input": self.position_input, "kinematic_hz": self.kinematic_hz, "estimator": self.estimator, "stride_s": self.stride_s, "iv_lag_s": self.iv_lag_s}
 
 
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)

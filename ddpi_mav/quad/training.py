@@ -23,7 +23,7 @@ from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
 from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
-from ddpi_mav.quad import commanded, loops
+from ddpi_mav.quad import commanded, commanded_data, loops
 
 #: relative tolerance on a negative eigenvalue of the learned value's error block (numerical noise is ~1e-5)
 VALUE_PD_RTOL = 1e-3
@@ -109,9 +109,9 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     Autopilot-path logs (attitude set-points): the commanded-input formulation with the inner loop's
     state (:mod:`ddpi_mav.quad.commanded`); torque logs: the realised input (the double integrator).
     """
-    autopilot = all(d.torque is None and d.thrust.q_wxyz is not None for d in data)
+    autopilot = all(d.torque is None and d.thrust.q_wxyz is not None for d in data) and settings.position_input != "realised"
     if autopilot:
-        cpieces = [c for d in data for c in dataset.commanded_pieces(d, settings.smooth_hz, settings.kinematic_hz)]
+        cpieces = [c for d in data for c in commanded_data.commanded_pieces(d, settings.smooth_hz, settings.kinematic_hz)]
         pieces = [c.piece for c in cpieces]
     else:
         pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
@@ -119,9 +119,9 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
     mismatch = None
     if autopilot:
-        trajs = dataset.commanded_trajectories(cpieces, gain)
+        trajs = commanded_data.commanded_trajectories(cpieces, gain)
         mismatch = commanded.inner_mismatch(np.concatenate([t.X for t in trajs]), np.concatenate([t.u for t in trajs]))
-        autopilot = mismatch > commanded.INNER_MISMATCH_LIMIT
+        autopilot = mismatch > commanded.INNER_MISMATCH_LIMIT or settings.position_input == "commanded"
         say(f"position loop: the realised acceleration misses the commanded one by {mismatch:.3f} (RMS, relative): "
             + ("the attitude loop is part of the plant, learning from the commanded input" if autopilot else
                f"at most {commanded.INNER_MISMATCH_LIMIT:g}, learning from the realised input (the double integrator)"))
@@ -136,10 +136,10 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     if autopilot:
         from ddpi_mav.quad.commanded_fit import fit_commanded
 
-        delay, fit = dataset.estimate_delay(cpieces, gain)
+        delay, fit = commanded_data.estimate_delay(cpieces, gain)
         say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
             f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift)")
-        law = fit_commanded(dataset.commanded_trajectories(cpieces, gain, delay), settings, gains, say)
+        law = fit_commanded(commanded_data.commanded_trajectories(cpieces, gain, delay), settings, gains, say)
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
         law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
@@ -190,6 +190,7 @@ def _fit_loop(loop, trajs, settings, gains, variables, axes, say, label) -> Cont
     trainer = PolicyIterationTrainer(
         Q, R, settings.discount, PolynomialBasis.from_exponents(crit), PolynomialBasis.from_exponents(act), W0,
         window_s=settings.window_s, tol=settings.tol, max_iter=settings.max_iter, var_names=list(names),
+        estimator=settings.estimator, stride_s=settings.stride_s, iv_lag_s=settings.iv_lag_s,
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
     prefix = "" if label == loop else f"{label}: "
     try:

@@ -1,0 +1,91 @@
+"""Autopilot-path datasets: flight data -> commanded-input trajectories (:mod:`ddpi_mav.quad.commanded`).
+
+:func:`commanded_pieces` cuts a :class:`~ddpi_mav.quad.dataset.FlightData` into segments with the
+measured attitude and body rates and the applied attitude set-points; :func:`estimate_delay` finds
+the inner loop's dead time; :func:`commanded_trajectories` builds the 18-value augmented states and
+the commanded inputs once the thrust gain is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ddpi_mav.errors import DataError
+from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.quad import commanded, dataset, loops
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CommandedPiece:
+    """One segment of autopilot-path position data (:mod:`ddpi_mav.quad.commanded`) before the gain is known.
+
+    ``thrust`` (N,) is the applied thrust at each sample, ``euler`` / ``omega`` the measured attitude
+    (rad) and body rates (rad/s), ``a_d`` the reference acceleration (NED, m/s^2); ``setpoints`` the
+    applied attitude set-points (:class:`Inputs` with ``q_wxyz``).
+    """
+
+    piece: dataset.PositionPiece
+    a_d: FloatArray
+    thrust: FloatArray
+    euler: FloatArray
+    omega: FloatArray
+    setpoints: dataset.Inputs
+
+
+def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic_hz: float = 0.0) -> list[CommandedPiece]:
+    """Autopilot-path segments (velocity made consistent with the position at ``kinematic_hz``,
+    :func:`kinematic_velocity`); DataError when the log holds no attitude set-points (a torque log)."""
+    sp = data.thrust
+    if sp.q_wxyz is None or data.torque is not None:
+        raise DataError(f"{data.source}: no attitude set-points (flown with --inner {data.inner or 'torque'}); "
+                        "the commanded-input position loop needs an --inner autopilot log")
+    out = []
+    for t, p, v, euler, omega, tb, p_d, v_d in dataset.position_segments(data, smooth_hz, kinematic_hz):
+        j = np.clip(np.searchsorted(sp.t_s, t, side="right") - 1, 0, len(sp) - 1)
+        a_d = dataset.on_grid(data.t_ref_s, np.nan_to_num(data.ref_a_ned_m_s2), t)
+        piece = dataset.PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
+        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp))
+    return out
+
+
+def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float) -> FloatArray:
+    """Commanded acceleration held over each interval, the set-points acting ``delay_s`` after they took effect."""
+    sp = c.setpoints
+    return loops.hold_means(c.piece.t_s, sp.t_s + delay_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
+
+
+def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, dict[str, float]]:
+    """The attitude loop's dead time (s): the shift of the commanded input that best explains the realised
+    horizontal acceleration (:func:`ddpi_mav.quad.commanded.delay_fit_residual`, summed over axes and pieces)."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    scores = []
+    for tau in commanded.DELAY_CANDIDATES_S:
+        total = 0.0
+        for c, x in zip(pieces, inner):
+            u = _commanded_inputs(c, k, float(tau))
+            total += sum(commanded.delay_fit_residual(c.piece.t_s, x[:, 2 * ax], u[:, ax]) ** 2 for ax in commanded.HORIZONTAL)
+        scores.append(total)
+    best = int(np.argmin(scores))
+    return float(commanded.DELAY_CANDIDATES_S[best]), {"residual_at_best": float(np.sqrt(scores[best])),
+                                                       "residual_at_zero": float(np.sqrt(scores[0]))}
+
+
+def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:
+    """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal (acting ``delay_s``
+    after the set-point took effect: the inner loop's dead time), realised vertical."""
+    out = []
+    k = gain.accel_per_thrust_m_s2
+    for c in pieces:
+        p = c.piece
+        inner = commanded.inner_state(c.thrust, c.euler, c.omega, k)
+        X = commanded.augmented(p.x_p, p.x_pd, c.a_d, inner)
+        u = _commanded_inputs(c, k, delay_s)
+        u[:, 2] = loops.realised_accel(p.thrust_axis, k)[:, 2]
+        out.append(Trajectory(p.t_s, X, u))
+    return out

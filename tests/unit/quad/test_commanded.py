@@ -1,0 +1,110 @@
+"""The autopilot-path position loop: inner-loop state, dead time, kinematic velocity, and policy iteration
+on a lagged plant checked against the discounted ARE of the same augmented plant."""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+import pytest
+
+from ddpi_mav import frames
+from ddpi_mav.learn import Trajectory, discounted_lqr
+from ddpi_mav.learn.laws import ControlLaws
+from ddpi_mav.quad import commanded, commanded_fit, dataset, loops
+
+WN, ZETA, DRAG = 11.0, 0.6, 1.0
+
+
+def _lagged_flight(dead_steps: int, offset: float, seconds: float = 30.0, amp: float = 0.02):
+    """One axis: p' = v, v' = a - d v + c, a'' = wn^2 (u(t - dead) - a) - 2 zeta wn a'; PD + sines, circle ref."""
+    w, dt, h = 0.5, 0.01, 0.001
+    om = np.random.default_rng(0).uniform(0.5, 10.0, 20)
+    x = np.array([0.3, 0.0, 0.0, 0.0])
+    line = collections.deque([0.0] * (dead_steps + 1), maxlen=dead_steps + 1)
+    n = int(seconds / dt)
+    xs, us = np.zeros((n, 4)), np.zeros(n)
+    for k in range(n):
+        t = k * dt
+        u = -4 * (x[0] - 2 * np.sin(w * t)) - 4 * (x[1] - 2 * w * np.cos(w * t)) + amp * np.sin(om * t).sum()
+        xs[k], us[k] = x, u
+        line.append(u)
+        ua = line[0]
+
+        def f(s):
+            return np.array([s[1], s[2] - DRAG * s[1] + offset, s[3], WN**2 * (ua - s[2]) - 2 * ZETA * WN * s[3]])
+        for _ in range(int(dt / h)):
+            k1 = f(x)
+            k2 = f(x + h / 2 * k1)
+            k3 = f(x + h / 2 * k2)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + f(x + h * k3))
+    t = np.arange(n) * dt
+    X = np.zeros((n, commanded.WIDTH))
+    X[:, 0], X[:, 1] = xs[:, 0] - 2 * np.sin(w * t), xs[:, 1] - 2 * w * np.cos(w * t)
+    X[:, 6], X[:, 7] = xs[:, 2], xs[:, 3]
+    X[:, 12], X[:, 13] = 2 * w * np.cos(w * t), -2 * w * w * np.sin(w * t)
+    U = np.zeros((n, 3))
+    U[:, 0] = us
+    return t, X, U
+
+
+def _model_gain(settings: loops.LoopSettings) -> np.ndarray:
+    A = np.array([[0, 1, 0, 0], [0, -DRAG, 1, 0], [0, 0, 0, 1], [0, 0, -WN**2, -2 * ZETA * WN]], float)
+    B = np.array([[0.0], [0.0], [0.0], [WN**2]])
+    K, _ = discounted_lqr(A, B, np.diag([100.0, 100.0, *settings.q_inner]), np.eye(1), settings.discount)
+    return K[0]
+
+
+def test_policy_iteration_on_the_lagged_plant_matches_the_discounted_are():
+    """Dead time 30 ms (input shifted by it), drag, a constant offset: K on [e_p, e_v, a, adot] within 1e-3."""
+    dead = 3
+    t, X, U = _lagged_flight(dead, offset=0.3)
+    U[:, 0] = np.concatenate([np.zeros(dead), U[:-dead, 0]])  # the input that acted on the inner loop
+    settings = loops.DEFAULTS["position"]
+    law = commanded_fit.fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0, lambda m: None)
+    K, K_rest = law.linear_gains()
+    learned = np.array([K[0, 0], K[0, 1], K_rest[0, 0], K_rest[0, 1]])
+    expected = _model_gain(settings)
+    assert law.converged and law.iterations <= 10
+    np.testing.assert_allclose(learned, expected, rtol=1e-3, atol=1e-4)
+    assert abs(law.diagnostics["constant_input_m_s2"]) > 0.1  # the offset is learned, not assumed away
+
+
+def test_the_dead_time_is_the_shift_that_explains_the_realised_acceleration():
+    t, X, U = _lagged_flight(5, offset=0.0, seconds=20.0, amp=0.3)
+    residuals = [commanded.delay_fit_residual(t, X[:, 6], np.concatenate([np.zeros(s), U[:-s or None, 0]])[:-1])
+                 for s in range(0, 9)]
+    assert int(np.argmin(residuals)) in (5, 6)  # 50 ms (the ZOH adds up to one step)
+
+
+def test_inner_state_rate_is_the_derivative_of_the_realised_acceleration():
+    t = np.linspace(0.0, 2.0, 2001)
+    euler = np.stack([0.2 * np.sin(3 * t), 0.15 * np.cos(2 * t), 0.3 * t], -1)
+    omega = frames.body_rates_from_euler_rates(euler, np.gradient(euler, t, axis=0))
+    inner = commanded.inner_state(np.full_like(t, 0.5), euler, omega, 19.6)
+    for a, adot in ((0, 1), (2, 3)):
+        np.testing.assert_allclose(inner[5:-5, adot], np.gradient(inner[:, a], t)[5:-5], atol=2e-3)
+
+
+def test_kinematic_velocity_removes_a_slow_velocity_bias():
+    t = np.arange(0.0, 30.0, 0.008)
+    p = np.stack([2 * np.sin(0.5 * t), 2 * np.cos(0.5 * t), -0.8 * t], -1)
+    v_true = np.stack([np.cos(0.5 * t), -np.sin(0.5 * t), -0.8 + 0 * t], -1)
+    v_est = v_true + 0.2 * np.sin(0.1 * t)[:, None]
+    v = dataset.kinematic_velocity(t, p, v_est, 0.5)
+    core = slice(500, -500)
+    assert np.abs(v[core] - v_true[core]).max() < 5e-3 < np.abs(v_est[core] - v_true[core]).max()
+
+
+def test_a_commanded_law_round_trips_and_old_files_read_as_realised(tmp_path):
+    t, X, U = _lagged_flight(0, offset=0.0, seconds=15.0)
+    law = commanded_fit.fit_axis([Trajectory(t, X, U)], loops.DEFAULTS["position"], (np.full(3, 4.0), np.full(3, 4.0)),
+                                 0, lambda m: None)
+    path = ControlLaws(position=law).save(tmp_path / "laws.json")
+    back = ControlLaws.load(path).position
+    assert back.formulation == "commanded" and len(back.state_names) == 18
+    np.testing.assert_allclose(back.act(X[:5]), law.act(X[:5]))
+    doc = ControlLaws(position=law).to_dict()
+    doc["position"].pop("formulation")
+    with pytest.raises(Exception, match="18|shapes"):
+        ControlLaws.from_dict(doc)  # an 18-state law without its formulation is not a realised law
