@@ -104,11 +104,12 @@ def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
 INNER_MISMATCH_LIMIT = 0.1
 
 
-def inner_mismatch(X: FloatArray, u: FloatArray) -> float:
+def inner_mismatch(segments: list[tuple[FloatArray, FloatArray]]) -> float:
     """RMS of (realised - commanded) horizontal acceleration relative to the commanded one's spread.
 
-    ``X`` (N, 18) augmented states, ``u`` (N-1, 3) commanded inputs held over the intervals.
+    ``segments``: per segment ``(X (N, 18), u (N-1, 3))``, augmented states and commanded inputs held over
+    the intervals.
     """
-    a = 0.5 * (X[1:, [6, 8]] + X[:-1, [6, 8]])
-    c = u[:, :2]
+    a = np.concatenate([0.5 * (X[1:, [6, 8]] + X[:-1, [6, 8]]) for X, _ in segments])
+    c = np.concatenate([u[:, :2] for _, u in segments])
     return float(np.sqrt(np.mean((a - c) ** 2)) / max(float(np.sqrt(np.mean((c - c.mean(0)) ** 2))), 1e-300))

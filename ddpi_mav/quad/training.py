@@ -120,7 +120,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     mismatch = None
     if autopilot:
         trajs = commanded_data.commanded_trajectories(cpieces, gain)
-        mismatch = commanded.inner_mismatch(np.concatenate([t.X for t in trajs]), np.concatenate([t.u for t in trajs]))
+        mismatch = commanded.inner_mismatch([(t.X, t.u) for t in trajs])
         autopilot = mismatch > commanded.INNER_MISMATCH_LIMIT or settings.position_input == "commanded"
         say(f"position loop: the realised acceleration misses the commanded one by {mismatch:.3f} (RMS, relative): "
             + ("the attitude loop is part of the plant, learning from the commanded input" if autopilot else

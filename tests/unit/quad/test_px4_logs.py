@@ -6,13 +6,12 @@ drag 1 N/(m/s) (1 /s), attitude onset 70-95 ms after the set-point (PX4_MEASURED
 
 from __future__ import annotations
 
-import numpy as np
-
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.quad import commanded, commanded_data, dataset, loops
 
+
 def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(px4_sitl_dir):
-    data = dataset.flight_data(read_flight_log(px4_sitl_dir / "collect.mcap"))
+    data = dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_ulog.mcap"))  # two segments
     pieces = commanded_data.commanded_pieces(data, 0.0, loops.DEFAULTS["position"].kinematic_hz)
     gain = loops.estimate_thrust_gain([(c.piece.t_s, c.piece.v_ned_m_s(), c.piece.thrust_axis) for c in pieces])
     assert abs(gain.accel_per_thrust_m_s2 - 19.98) < 0.2  # a drag-free fit gave 18.32
@@ -21,5 +20,5 @@ def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(
     assert 0.05 <= delay <= 0.1 and fit["residual_at_best"] < fit["residual_at_zero"]
     trajs = commanded_data.commanded_trajectories(pieces, gain, delay)
 
-    mismatch = commanded.inner_mismatch(np.concatenate([t.X for t in trajs]), np.concatenate([t.u for t in trajs]))
+    mismatch = commanded.inner_mismatch([(t.X, t.u) for t in trajs])
     assert mismatch > commanded.INNER_MISMATCH_LIMIT  # PX4's attitude loop is part of the plant
