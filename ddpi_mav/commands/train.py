@@ -33,6 +33,9 @@ EPILOG = """defaults (--seed-settings: the seed's Q_e = 100 I6, R = I3, lambda =
             axis (10x less torque authority, Euler-rate coupling): on the stub's logs it does not converge.
   windows 10 ms; stop at a relative actor weight change < 1e-5. Reference positions are not in the bases
   (translation invariance); reference variables constant on the data (yaw_d, a constant climb rate) are dropped.
+autopilot path: on --inner autopilot logs with a slow attitude loop (realised acceleration > 80 ms behind the commanded)
+  the position loop learns from the commanded input with the inner loop's state, dead time estimated from the data
+  (docs/autopilot_loop.md); --position-input realised forces the double-integrator formulation.
 data: the attitude loop needs an --inner torque log with small position exploration (position exploration drives
   the attitude reference with accelerations the critic cannot represent): `collect --inner torque` with its default
   exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop.
@@ -103,7 +106,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S", help="iv: gap before the instrument window, s")
     g.add_argument("--position-input", choices=("auto", "commanded", "realised"), default=None,
                    help="autopilot logs: learn from the commanded input with the inner loop's state, or from the realised "
-                        "input (double integrator); auto (default) by the measured inner-loop mismatch (docs/autopilot_loop.md)")
+                        "input (double integrator); auto (default) by the measured inner-loop lag (docs/autopilot_loop.md)")
     g.add_argument("--kinematic-hz", type=_non_negative, default=None, metavar="F",
                    help="autopilot path: make the velocity consistent with the position below F Hz (default 0.5; 0 = off)")
     g.add_argument("--seed-settings", action="store_true",

@@ -97,11 +97,11 @@ def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
     return float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
 
 
-#: the commanded formulation is used when the realised horizontal acceleration misses the commanded one
-#: by more than this fraction (RMS): an inner loop that slow is part of the position loop's plant
-#: (measured: PX4 SIH 0.22-0.34; the stub's default vehicle 0.04-0.05, where the commanded input is
-#: nearly a function of the state and the realised formulation is exact)
-INNER_MISMATCH_LIMIT = 0.1
+#: the commanded formulation is used when the inner loop lags more than this (s): the shift of the commanded
+#: acceleration that the realised one matches best (measured: PX4 SIH 168 ms; the stub's default vehicle
+#: 32 ms, where the commanded input is nearly a function of the state and the realised formulation is exact)
+INNER_LAG_LIMIT_S = 0.08
+LAG_CANDIDATES_S = np.arange(0.0, 0.3001, 0.008)
 
 
 def inner_mismatch(segments: list[tuple[FloatArray, FloatArray]]) -> float:

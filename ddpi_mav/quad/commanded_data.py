@@ -53,10 +53,11 @@ def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic
     return out
 
 
-def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float) -> FloatArray:
+def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float, values: FloatArray | None = None) -> FloatArray:
     """Commanded acceleration held over each interval, the set-points acting ``delay_s`` after they took effect."""
     sp = c.setpoints
-    return loops.hold_means(c.piece.t_s, sp.t_s + delay_s, commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k))
+    values = commanded.commanded_accel(sp.values[:, 0], sp.q_wxyz, k) if values is None else values
+    return loops.hold_means(c.piece.t_s, sp.t_s + delay_s, values)
 
 
 def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, dict[str, float]]:
@@ -64,11 +65,12 @@ def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tupl
     horizontal acceleration (:func:`ddpi_mav.quad.commanded.delay_fit_residual`, summed over axes and pieces)."""
     k = gain.accel_per_thrust_m_s2
     inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    values = [commanded.commanded_accel(c.setpoints.values[:, 0], c.setpoints.q_wxyz, k) for c in pieces]
     scores = []
     for tau in commanded.DELAY_CANDIDATES_S:
         total = 0.0
-        for c, x in zip(pieces, inner):
-            u = _commanded_inputs(c, k, float(tau))
+        for c, x, val in zip(pieces, inner, values):
+            u = _commanded_inputs(c, k, float(tau), val)
             total += sum(commanded.delay_fit_residual(c.piece.t_s, x[:, 2 * ax], u[:, ax]) ** 2 for ax in commanded.HORIZONTAL)
         scores.append(total)
     best = int(np.argmin(scores))
@@ -89,3 +91,18 @@ def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain,
         u[:, 2] = loops.realised_accel(p.thrust_axis, k)[:, 2]
         out.append(Trajectory(p.t_s, X, u))
     return out
+
+
+def inner_lag(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, float, float]:
+    """The inner loop's lag (s): the shift of the commanded horizontal acceleration that the realised one
+    matches best, with the relative RMS mismatch at that shift and without it
+    (:func:`ddpi_mav.quad.commanded.inner_mismatch`; candidates 0-300 ms, 8 ms apart)."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [np.concatenate([np.zeros((len(c.thrust), 6)), commanded.inner_state(c.thrust, c.euler, c.omega, k)], axis=1)
+             for c in pieces]  # the inner states at their place in X (columns 6-11)
+    values = [commanded.commanded_accel(c.setpoints.values[:, 0], c.setpoints.q_wxyz, k) for c in pieces]
+    shifts = commanded.LAG_CANDIDATES_S
+    scores = [commanded.inner_mismatch([(x, _commanded_inputs(c, k, float(s), v)) for c, x, v in zip(pieces, inner, values)])
+              for s in shifts]
+    best = int(np.argmin(scores))
+    return float(shifts[best]), float(scores[best]), float(scores[0])

@@ -80,10 +80,19 @@ def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis:
                       diagnostics=diag, settings=settings.describe(), formulation=commanded.FORMULATION)
 
 
+def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One row per distinct monomial (the axes share the constant), weights of equal rows added (each axis's
+    actor weights sit in its own input column; the value is the sum of the axes' values)."""
+    unique, inverse = np.unique(exponents, axis=0, return_inverse=True)
+    out = np.zeros((unique.shape[0], weights.shape[1]))
+    np.add.at(out, inverse.reshape(-1), weights)
+    return unique, out
+
+
 def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say) -> ControlLaw:
     """The three axes, combined into one 18-state law (bases side by side)."""
     parts = [fit_axis(trajs, settings, gains, axis, say) for axis in range(3)]
-    law = _combine(parts, AXES)
+    law = _combine(parts, AXES, merge=_merge)
     offsets = [p.diagnostics["constant_input_m_s2"] for p in parts]
     say("position loop: learned constant input (offsets: bias, wind, hover-thrust error) "
         + ", ".join(f"{a} {c:+.3f}" for a, c in zip(AXES, offsets)) + " m/s^2")

@@ -117,14 +117,14 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
     _enough("position", [p.t_s for p in pieces])
     gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
-    mismatch = None
+    lag = None
     if autopilot:
-        trajs = commanded_data.commanded_trajectories(cpieces, gain)
-        mismatch = commanded.inner_mismatch([(t.X, t.u) for t in trajs])
-        autopilot = mismatch > commanded.INNER_MISMATCH_LIMIT or settings.position_input == "commanded"
-        say(f"position loop: the realised acceleration misses the commanded one by {mismatch:.3f} (RMS, relative): "
+        lag, at_lag, at_zero = commanded_data.inner_lag(cpieces, gain)
+        autopilot = lag > commanded.INNER_LAG_LIMIT_S or settings.position_input == "commanded"
+        say(f"position loop: the realised acceleration follows the commanded one {lag * 1000:.0f} ms late (relative RMS "
+            f"mismatch {at_lag:.3f} at that lag, {at_zero:.3f} without): "
             + ("the attitude loop is part of the plant, learning from the commanded input" if autopilot else
-               f"at most {commanded.INNER_MISMATCH_LIMIT:g}, learning from the realised input (the double integrator)"))
+               f"at most {commanded.INNER_LAG_LIMIT_S * 1000:.0f} ms, learning from the realised input (double integrator)"))
         pieces = [c.piece for c in cpieces]
         if not autopilot:  # the realised formulation with the measured velocity, as on the torque path
             pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
@@ -144,7 +144,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     else:
         law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
                         (0, 1, 2), say, "position")
-    diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_mismatch": mismatch}
+    diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_lag_s": lag}
     return _replace(law, hover_thrust=gain.hover_thrust, accel_per_thrust_m_s2=gain.accel_per_thrust_m_s2,
                     diagnostics=diag, logs=tuple(_log_refs(data)))
 
@@ -242,12 +242,19 @@ def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], n
             "this loop (for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help)")
 
 
-def _combine(parts: list[ControlLaw], axis_names: tuple[str, ...] = ("roll", "pitch", "yaw")) -> ControlLaw:
-    """One law from per-axis laws: bases side by side, each axis's weights in its input column."""
+def _combine(parts: list[ControlLaw], axis_names: tuple[str, ...] = ("roll", "pitch", "yaw"), merge=None) -> ControlLaw:
+    """One law from per-axis laws: bases side by side, each axis's weights in its input column.
+
+    ``merge(exponents, weights) -> (exponents, weights)`` folds monomials the axes share (a constant).
+    """
     act = np.concatenate([p.actor_exponents for p in parts])
     W = np.concatenate([p.actor_weights for p in parts])
     crit = np.concatenate([p.critic_exponents for p in parts])
     w_v = np.concatenate([p.critic_weights for p in parts])
+    if merge is not None:
+        act, W = merge(act, W)
+        crit, w_v = merge(crit, w_v[:, None])
+        w_v = w_v[:, 0]
     n_it = max(p.iterations for p in parts)
     conv = tuple({"iteration": i + 1,
                   "weight_change": max((p.convergence[i]["weight_change"] for p in parts if i < len(p.convergence)), default=0.0),
@@ -317,6 +324,11 @@ def _summary(rep: LoopReport, say) -> None:
 def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say) -> dict:
     from ddpi_mav.quad.model import compare
 
+    if rep.law.formulation != "realised":
+        note = ("no model-based yardstick for the commanded formulation from the stub's parameters yet (its inner "
+                "loop is not modelled there; docs/autopilot_loop.md section 3)")
+        say(f"{rep.loop} loop: {note}")
+        return {"note": note}
     result = compare(rep.loop, rep.law.feedback_gain(), params, settings)
     say(f"{rep.loop} loop: learned vs model-based (discounted ARE of the stub's true parameters) feedback gains, "
         f"relative error {result['relative_error']:.2e}; lambda {settings.discount:g} vs the stability bound "

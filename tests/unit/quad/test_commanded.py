@@ -108,3 +108,13 @@ def test_a_commanded_law_round_trips_and_old_files_read_as_realised(tmp_path):
     doc["position"].pop("formulation")
     with pytest.raises(Exception, match="18|shapes"):
         ControlLaws.from_dict(doc)  # an 18-state law without its formulation is not a realised law
+
+
+def test_axes_laws_merge_into_one_basis_with_one_constant():
+    exps = np.array([[0, 0], [1, 0], [0, 0], [0, 1]])
+    W = np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 3.0], [0.0, 4.0]])
+    unique, merged = commanded_fit._merge(exps, W)
+    assert unique.shape == (3, 2)
+    X = np.array([[0.5, -2.0], [1.5, 3.0]])
+    feats = lambda e: np.prod(X[:, None, :] ** e[None], axis=-1)  # noqa: E731
+    np.testing.assert_allclose(feats(unique) @ merged, feats(exps) @ W)

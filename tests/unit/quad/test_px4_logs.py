@@ -18,7 +18,5 @@ def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(
     assert 0.85 < gain.drag_1_s[0] < 1.1
     delay, fit = commanded_data.estimate_delay(pieces, gain)
     assert 0.05 <= delay <= 0.1 and fit["residual_at_best"] < fit["residual_at_zero"]
-    trajs = commanded_data.commanded_trajectories(pieces, gain, delay)
-
-    mismatch = commanded.inner_mismatch([(t.X, t.u) for t in trajs])
-    assert mismatch > commanded.INNER_MISMATCH_LIMIT  # PX4's attitude loop is part of the plant
+    lag, at_lag, at_zero = commanded_data.inner_lag(pieces, gain)
+    assert lag > commanded.INNER_LAG_LIMIT_S and at_lag < at_zero  # PX4's attitude loop is part of the plant
