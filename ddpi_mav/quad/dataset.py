@@ -50,6 +50,7 @@ class Inputs:
     t_s: FloatArray
     values: FloatArray
     source: str  # "echo" (the autopilot's echo of the applied set-point) or "setpoint" (send time)
+    q_wxyz: FloatArray | None = None  # the attitude set-point held with each value (autopilot inner loop)
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -183,24 +184,27 @@ def _applied_inputs(log: FlightLog) -> tuple[Inputs, Inputs | None, list[str]]:
                              f"closed the loops, e.g. `fly --policy autopilot`), nothing to train from")
     t_sp, thr = np.asarray(sp["t_boot_s"], float)[k], np.asarray(sp["thrust"], float)[k]
     tq = np.asarray(sp["torque"], float)[k] if actuator else None
+    q_sp = None if actuator or "q_wxyz" not in sp else np.asarray(sp["q_wxyz"], float)[k]
     name = "ACTUATOR_CONTROL_TARGET" if actuator else "ATTITUDE_TARGET"
     echo = log.topics.get("/vehicle/actuator_control_target" if actuator else "/vehicle/attitude_target")
     if echo is None or len(echo) < 2:
-        return _inputs(t_sp, thr, tq, "setpoint") + ([f"no {name} echo: inputs placed at their set-point times"],)
+        return _inputs(t_sp, thr, tq, "setpoint", q_sp) + ([f"no {name} echo: inputs placed at their set-point times"],)
     t_e = np.asarray(echo["t_boot_s"], float)
     c = np.asarray(echo["controls"], float) if actuator else None
     thr_e = c[:, 3] if actuator else np.asarray(echo["thrust"], float)
     during = int(np.sum((t_e >= t_sp[0]) & (t_e <= t_sp[-1] + 0.1)))
     if during >= ECHO_FRACTION * len(t_sp):
-        return _inputs(t_e, thr_e, c[:, 0:3] if actuator else None, "echo") + ([],)
+        q_e = None if actuator or "q" not in echo else np.asarray(echo["q"], float)
+        return _inputs(t_e, thr_e, c[:, 0:3] if actuator else None, "echo", q_e) + ([],)
     latency, matched = _echo_latency(t_sp, thr, t_e, thr_e)
     note = (f"{name} echoes are sparse ({during} for {len(t_sp)} set-points): inputs placed at their set-point "
             f"times + {latency * 1000:.1f} ms (median echo latency of {matched} matches)")
-    return _inputs(t_sp + latency, thr, tq, "setpoint+latency") + ([note],)
+    return _inputs(t_sp + latency, thr, tq, "setpoint+latency", q_sp) + ([note],)
 
 
-def _inputs(t: FloatArray, thrust: FloatArray, torque: FloatArray | None, source: str) -> tuple[Inputs, Inputs | None]:
-    return Inputs(t, thrust[:, None], source), None if torque is None else Inputs(t, torque, source)
+def _inputs(t: FloatArray, thrust: FloatArray, torque: FloatArray | None, source: str,
+            q: FloatArray | None = None) -> tuple[Inputs, Inputs | None]:
+    return Inputs(t, thrust[:, None], source, q), None if torque is None else Inputs(t, torque, source)
 
 
 def _echo_latency(t_sp: FloatArray, thr: FloatArray, t_e: FloatArray, thr_e: FloatArray) -> tuple[float, int]:
@@ -323,7 +327,7 @@ def _reference_at(data: FlightData, t: FloatArray) -> tuple[FloatArray, FloatArr
     return _hermite(tk, p, v, t), _hermite(tk, v, a, t)
 
 
-def _on_grid(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
+def on_grid(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
     if t_src.shape == t.shape and np.array_equal(t_src, t):
         return values
     return np.stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])], -1)
@@ -335,25 +339,47 @@ def _segment_masks(data: FlightData, t: FloatArray, inputs: Inputs) -> list[NDAr
     return [k for k in masks if k.sum() >= 3]
 
 
+def kinematic_velocity(t: FloatArray, p: FloatArray, v: FloatArray, cutoff_hz: float) -> FloatArray:
+    """Velocity made consistent with the position: ``v + d/dt LP(p - p0 - int v)`` (NED, m/s).
+
+    An estimator's position and velocity need not integrate to each other (PX4 EKF2 on SIH: the
+    position drifts 0.8-1.3 m (1 sigma) from the integrated velocity over 60 s, 25-40 % of the
+    position change over 0.1 s), while the position loop's data must obey ``p' = v``. The slow part
+    of the mismatch (zero-phase low-pass at ``cutoff_hz``) is moved into the velocity; its fast part
+    (noise) is left out. ``cutoff_hz <= 0``: ``v`` unchanged.
+    """
+    if cutoff_hz <= 0 or len(t) < 3:
+        return v
+    h = np.diff(t)[:, None]
+    drift = p - p[0] - np.concatenate([np.zeros((1, p.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * h, axis=0)])
+    return v + np.gradient(lowpass_zero_phase(t, drift, cutoff_hz), t, axis=0)
+
+
+def position_segments(data: FlightData, smooth_hz: float, kinematic_hz: float = 0.0):
+    """Per segment on the position grid: t, p, v, euler, body rates, <thrust b3> per interval, p_d, v_d."""
+    euler_all = on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
+    omega_all = on_grid(data.t_att_s, data.omega_frd_rad_s, data.t_pos_s)
+    for k in _segment_masks(data, data.t_pos_s, data.thrust):
+        span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
+        t = data.t_pos_s[span]
+        p, v, euler, omega = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all, omega_all))
+        v = kinematic_velocity(t, p, v, kinematic_hz)
+        b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
+        tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
+        i = np.flatnonzero(keep)
+        t, tb = t[keep], tb[i[0]:i[-1]]
+        p_d, v_d = _reference_at(data, t)
+        yield t, p[keep], v[keep], euler[keep], omega[keep], tb, p_d, v_d
+
+
 def position_pieces(data: FlightData, smooth_hz: float = 0.0) -> list[PositionPiece]:
     """Position-loop segments: states, reference and the mean thrust along the measured body z axis.
 
     ``smooth_hz`` > 0 low-passes the measured position, velocity and attitude of each segment
     (zero phase, :func:`_smoothed_span`) before the realised input is built on them.
     """
-    out = []
-    euler_all = _on_grid(data.t_att_s, np.unwrap(data.euler_rad, axis=0), data.t_pos_s)
-    for k in _segment_masks(data, data.t_pos_s, data.thrust):
-        span, keep = _smoothed_span(data.t_pos_s, k, smooth_hz)
-        t = data.t_pos_s[span]
-        p, v, euler = (lowpass_zero_phase(t, a[span], smooth_hz) for a in (data.p_ned_m, data.v_ned_m_s, euler_all))
-        b3 = frames.rotation_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])[:, :, 2]
-        tb = loops.thrust_axis_means(t, b3, data.thrust.t_s, data.thrust.values[:, 0])
-        i = np.flatnonzero(keep)
-        t, tb = t[keep], tb[i[0]:i[-1]]
-        p_d, v_d = _reference_at(data, t)
-        out.append(PositionPiece(t, loops.position_state(p[keep], v[keep]), loops.position_state(p_d, v_d), tb))
-    return out
+    return [PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
+            for t, p, v, _, _, tb, p_d, v_d in position_segments(data, smooth_hz)]
 
 
 def _smoothed_span(t_all: FloatArray, k: NDArray[np.bool_], smooth_hz: float) -> tuple[slice, NDArray[np.bool_]]:
@@ -412,7 +438,7 @@ def attitude_trajectories(data: FlightData, smooth_hz: float = 0.0) -> list[Traj
         euler, omega = (lowpass_zero_phase(ts, a[span], smooth_hz) for a in (euler_all, data.omega_frd_rad_s))
         x = loops.attitude_state_from_body_rates(euler, omega)[keep]
         t = ts[keep]
-        e_d, r_d = _on_grid(data.t_ref_s[kr], ref_euler[kr], t), _on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
+        e_d, r_d = on_grid(data.t_ref_s[kr], ref_euler[kr], t), on_grid(data.t_ref_s[kr], data.ref_euler_rate_rad_s[kr], t)
         x_d = loops.attitude_state(frames.wrap_pi(e_d), r_d)
         u = loops.hold_means(ts, data.torque.t_s, data.torque.values)
         i = np.flatnonzero(keep)

@@ -23,7 +23,7 @@ from ddpi_mav.flightlog import load_training_logs
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
 from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
-from ddpi_mav.quad import loops
+from ddpi_mav.quad import commanded, commanded_data, loops
 
 #: relative tolerance on a negative eigenvalue of the learned value's error block (numerical noise is ~1e-5)
 VALUE_PD_RTOL = 1e-3
@@ -104,16 +104,47 @@ def train_laws(
 
 # -- fitting one loop -------------------------------------------------------------------------------
 def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, say) -> ControlLaw:
-    """The position law from the tracking segments of every log (realised u_p, gain estimated first)."""
-    pieces = [(d, p) for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
-    _enough("position", [p.t_s for _, p in pieces])
-    gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for _, p in pieces])
+    """The position law from the tracking segments of every log (thrust gain, drag and offsets estimated first).
+
+    Autopilot-path logs (attitude set-points): the commanded-input formulation with the inner loop's
+    state (:mod:`ddpi_mav.quad.commanded`); torque logs: the realised input (the double integrator).
+    """
+    autopilot = all(d.torque is None and d.thrust.q_wxyz is not None for d in data) and settings.position_input != "realised"
+    if autopilot:
+        cpieces = [c for d in data for c in commanded_data.commanded_pieces(d, settings.smooth_hz, settings.kinematic_hz)]
+        pieces = [c.piece for c in cpieces]
+    else:
+        pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
+    _enough("position", [p.t_s for p in pieces])
+    gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
+    lag = None
+    if autopilot:
+        lag, at_lag, at_zero = commanded_data.inner_lag(cpieces, gain)
+        autopilot = lag > commanded.INNER_LAG_LIMIT_S or settings.position_input == "commanded"
+        say(f"position loop: the realised acceleration follows the commanded one {lag * 1000:.0f} ms late (relative RMS "
+            f"mismatch {at_lag:.3f} at that lag, {at_zero:.3f} without): "
+            + ("the attitude loop is part of the plant, learning from the commanded input" if autopilot else
+               f"at most {commanded.INNER_LAG_LIMIT_S * 1000:.0f} ms, learning from the realised input (double integrator)"))
+        pieces = [c.piece for c in cpieces]
+        if not autopilot:  # the realised formulation with the measured velocity, as on the torque path
+            pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
     say(f"position loop: thrust gain {gain.accel_per_thrust_m_s2:.5f} m/s^2 per unit thrust (hover thrust "
-        f"{gain.hover_thrust:.5f}), residual {gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} intervals")
-    trajs = dataset.position_trajectories([p for _, p in pieces], gain)
+        f"{gain.hover_thrust:.5f}), linear drag {gain.drag_1_s[0]:.3f} / {gain.drag_1_s[1]:.3f} 1/s (horizontal / "
+        f"vertical), offset {', '.join(f'{c:+.3f}' for c in gain.offset_m_s2)} m/s^2 NED; residual "
+        f"{gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} windows")
     gains = _behaviour("position", data)
-    law = _fit_loop("position", trajs, settings, gains, tuple(range(12)), (0, 1, 2), say, "position")
-    diag = {**law.diagnostics, "thrust_gain": gain.describe()}
+    if autopilot:
+        from ddpi_mav.quad.commanded_fit import fit_commanded
+
+        delay, fit = commanded_data.estimate_delay(cpieces, gain)
+        say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
+            f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift)")
+        law = fit_commanded(commanded_data.commanded_trajectories(cpieces, gain, delay), settings, gains, say)
+        law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
+    else:
+        law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
+                        (0, 1, 2), say, "position")
+    diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_lag_s": lag}
     return _replace(law, hover_thrust=gain.hover_thrust, accel_per_thrust_m_s2=gain.accel_per_thrust_m_s2,
                     diagnostics=diag, logs=tuple(_log_refs(data)))
 
@@ -159,6 +190,7 @@ def _fit_loop(loop, trajs, settings, gains, variables, axes, say, label) -> Cont
     trainer = PolicyIterationTrainer(
         Q, R, settings.discount, PolynomialBasis.from_exponents(crit), PolynomialBasis.from_exponents(act), W0,
         window_s=settings.window_s, tol=settings.tol, max_iter=settings.max_iter, var_names=list(names),
+        estimator=settings.estimator, stride_s=settings.stride_s, iv_lag_s=settings.iv_lag_s,
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
     prefix = "" if label == loop else f"{label}: "
     try:
@@ -210,19 +242,26 @@ def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], n
             "this loop (for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help)")
 
 
-def _combine(parts: list[ControlLaw]) -> ControlLaw:
-    """One attitude law from per-axis laws: bases side by side, each axis's weights in its input column."""
+def _combine(parts: list[ControlLaw], axis_names: tuple[str, ...] = ("roll", "pitch", "yaw"), merge=None) -> ControlLaw:
+    """One law from per-axis laws: bases side by side, each axis's weights in its input column.
+
+    ``merge(exponents, weights) -> (exponents, weights)`` folds monomials the axes share (a constant).
+    """
     act = np.concatenate([p.actor_exponents for p in parts])
     W = np.concatenate([p.actor_weights for p in parts])
     crit = np.concatenate([p.critic_exponents for p in parts])
     w_v = np.concatenate([p.critic_weights for p in parts])
+    if merge is not None:
+        act, W = merge(act, W)
+        crit, w_v = merge(crit, w_v[:, None])
+        w_v = w_v[:, 0]
     n_it = max(p.iterations for p in parts)
     conv = tuple({"iteration": i + 1,
                   "weight_change": max((p.convergence[i]["weight_change"] for p in parts if i < len(p.convergence)), default=0.0),
                   "residual": max((p.convergence[i]["residual"] for p in parts if i < len(p.convergence)), default=0.0)}
                  for i in range(n_it))
     axes = {name: {"iterations": p.iterations, "converged": p.converged, **p.diagnostics}
-            for name, p in zip(("roll", "pitch", "yaw"), parts)}
+            for name, p in zip(axis_names, parts)}
     diag = {"structure": "per-axis", "axes": axes,
             "rank": sum(p.diagnostics["rank"] for p in parts), "unknowns": sum(p.diagnostics["unknowns"] for p in parts),
             "condition": max(p.diagnostics["condition"] for p in parts), "windows": min(p.diagnostics["windows"] for p in parts),
@@ -285,6 +324,11 @@ def _summary(rep: LoopReport, say) -> None:
 def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say) -> dict:
     from ddpi_mav.quad.model import compare
 
+    if rep.law.formulation != "realised":
+        note = ("no model-based yardstick for the commanded formulation from the stub's parameters yet (its inner "
+                "loop is not modelled there; docs/autopilot_loop.md section 3)")
+        say(f"{rep.loop} loop: {note}")
+        return {"note": note}
     result = compare(rep.loop, rep.law.feedback_gain(), params, settings)
     say(f"{rep.loop} loop: learned vs model-based (discounted ARE of the stub's true parameters) feedback gains, "
         f"relative error {result['relative_error']:.2e}; lambda {settings.discount:g} vs the stability bound "
