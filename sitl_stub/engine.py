@@ -151,7 +151,7 @@ class Engine:
         t = self.t_s
         parts = self.parts
         if parts.control_steps == 1 or self.step_index % parts.control_steps == 0:
-            x = parts.sensors.control_state(self.plant.x, t) if parts.estimates else self.plant.x
+            x = parts.sensors.control_state(self.plant.x, t, self.plant.landed) if parts.estimates else self.plant.x
             act = self.autopilot.update(x, self.plant.landed, t)
             self._act_t_s = t
         else:  # between the autopilot's loop ticks its outputs hold

@@ -11,7 +11,7 @@ filter: every PX4 loop tick (``dt_s``, 4 ms) it draws
   GPS-like correction (time constant ``pos_tau_s``) plus a slow Gauss-Markov wander.
 
 Every error starts at zero at boot (the estimator is aligned on the ground) and builds up over its
-time constant. The figures are calibrated against
+time constant; velocity and position errors build up only in the air. The figures are calibrated against
 a PX4 v1.14 SITL ULog (EKF2 vs SIH ground truth); see ``ErrorModel``.
 """
 
@@ -39,7 +39,7 @@ class ErrorModel:
     att_tau_s: float = 20.0
     att_white_rad: float = math.radians(0.1)
     vel_sigma_m_s: Vec3 = (0.15, 0.35, 0.18)  # EKF2 - SIH ground truth, 60 s spiral (PX4_MEASURED.md)
-    vel_tau_s: float = 1.0
+    vel_tau_s: float = 3.0
     vel_white_m_s: float = 0.01
     pos_tau_s: float = 1.5
     wander_sigma_m: Vec3 = (0.10, 0.10, 0.10)
@@ -63,10 +63,11 @@ class _GaussMarkov:
         self.raw = [0.0, 0.0, 0.0]  # aligned at boot: the errors build up over the first tau_s
         self.x = [0.0, 0.0, 0.0]
 
-    def step(self) -> list[float]:
+    def step(self, drive: bool = True) -> list[float]:
+        """One tick; without ``drive`` the errors only decay (the vehicle rests on the ground)."""
         g, a, c, raw, x, b = self.rng.gauss, self.a, self.c, self.raw, self.x, self.b
         for i in range(3):
-            raw[i] = a * raw[i] + b[i] * g(0.0, 1.0)
+            raw[i] = a * raw[i] + (b[i] * g(0.0, 1.0) if drive else 0.0)
             x[i] = c * x[i] + (1.0 - c) * raw[i]
         return x
 
@@ -92,10 +93,12 @@ class Px4Estimator:
         self.state: State | None = None
         self._obs: Observation | None = None
 
-    def control_state(self, x: State, t_s: float) -> State:
-        """Advance the errors by one tick and return the estimate of the true state ``x`` at ``t_s``."""
+    def control_state(self, x: State, t_s: float, landed: bool = False) -> State:
+        """Advance the errors by one tick and return the estimate of the true state ``x`` at ``t_s``.
+
+        While ``landed`` the velocity and position errors are not driven and decay (EKF2 on the ground)."""
         g = self._rng.gauss
-        att, vel, wander = self._att.step(), self._vel.step(), self._wander.step()
+        att, vel, wander = self._att.step(), self._vel.step(not landed), self._wander.step(not landed)
         p = self._pos
         for i in range(3):
             p[i] = self._pull * p[i] + self.dt_s * vel[i]

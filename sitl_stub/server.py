@@ -117,7 +117,8 @@ class StubServer:
         mode = f"lockstep {c.lockstep_step_s:g} s per set-point" if c.lockstep else f"speed x{c.speed:g}"
         return (f"sitl-stub: listening on udp {host}:{port}, sending to {gcs} until a peer is heard; "
                 f"sysid 1 compid 1; {mode}; physics {c.physics_rate_hz:g} Hz; "
-                f"hover thrust {c.params.hover_thrust:.6f}{'; signing on' if c.signing_key else ''}")
+                f"hover thrust {c.params.hover_thrust:.6f}{'; signing on' if c.signing_key else ''}"
+                f"{'; profile px4 (PX4 v1.14 + SIH)' if c.params.profile == 'px4' else ''}")
 
     def bind(self) -> Address:
         """Bind the socket (idempotent); returns the bound address."""

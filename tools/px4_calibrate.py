@@ -95,7 +95,7 @@ def cli_flight(kind: str, duration_s: float, out_dir: Path, seed: int = 0) -> di
     config.write_text('profile = "px4"\n')
     out = out_dir / f"{kind}.mcap"
     with stub_process(seed=seed, config=config) as url:
-        cmd = [sys.executable, "-m", "ddpi_mav", *CLI[kind], "--duration-s", str(duration_s), "--connect", url,
+        cmd = [sys.executable, "-m", "ddpi_mav.cli", *CLI[kind], "--duration-s", str(duration_s), "--connect", url,
                "-o", str(out), "--quiet"]
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=60 + 8 * duration_s, cwd=ROOT)
     if done.returncode != 0:

@@ -34,7 +34,7 @@ class Driver:
         self.mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
         self.steps = int(round(STEP_S / self.engine.dt_s))
 
-    def hover_at(self, altitude_m: float = 2.5, settle_s: float = 5.0) -> None:
+    def hover_at(self, altitude_m: float = 2.5, settle_s: float = 3.0) -> None:
         """Arm, take off to ``altitude_m`` and hold for ``settle_s`` (the autopilot's own modes)."""
         ap, e = self.engine.autopilot, self.engine
         ap.arm(e.t_s)

@@ -115,11 +115,9 @@ def test_hover_thrust_is_the_sih_physics_and_the_estimate_is_not_the_truth():
         sp = mav.set_attitude_target_encode(0, 1, 1, 0b111, (1.0, 0.0, 0.0, 0.0), 0, 0, 0, thrust).pack(mav)
         e.receive(sp)
         e.autopilot.set_mode(Mode.OFFBOARD, e.t_s)
-        stream(e, 0.3, sp)
-        v0 = e.truth().v_ned_m_s[2]
-        stream(e, 1.0, sp)
-        climbs[thrust] = v0 - e.truth().v_ned_m_s[2]
-    assert abs(climbs[9.80665 / 20.0]) < 0.04 and climbs[0.5] > 0.08, climbs
+        stream(e, 3.0, sp)  # SIH_KDV 1 N s/m on 1 kg: the climb rate settles to (T - m g) / KDV within ~1 s
+        climbs[thrust] = -e.truth().v_ned_m_s[2]
+    assert abs(climbs[9.80665 / 20.0]) < 0.04 and climbs[0.5] == pytest.approx(0.5 * 20.0 - 9.80665, abs=0.04), climbs
 
 
 def test_estimate_is_seeded():
