@@ -37,14 +37,15 @@ class ErrorModel:
     gyro_cutoff_hz: float = 40.0  # IMU_GYRO_CUTOFF
     att_sigma_rad: Vec3 = (math.radians(1.6), math.radians(1.1), math.radians(1.5))
     att_tau_s: float = 20.0
-    att_white_rad: float = math.radians(0.1)
+    att_smooth_s: float = 5.0  # slow enough that flying on it leaves < 1 mrad of attitude offset (as PX4)
+    att_white_rad: float = math.radians(0.05)
     vel_sigma_m_s: Vec3 = (0.15, 0.35, 0.18)  # EKF2 - SIH ground truth, 60 s spiral (PX4_MEASURED.md)
     vel_tau_s: float = 3.0
     vel_white_m_s: float = 0.01
     pos_tau_s: float = 1.5
     wander_sigma_m: Vec3 = (0.10, 0.10, 0.10)
     wander_tau_s: float = 20.0
-    smooth_s: float = 1.0  # second-order smoothing of every Gauss-Markov error
+    smooth_s: float = 1.0  # second-order smoothing of the velocity and position errors
     scale: float = 1.0
 
 
@@ -82,7 +83,7 @@ class Px4Estimator:
         self._rng = rng
         k = model.scale
         sc = (lambda v: tuple(k * c for c in v))  # noqa: E731
-        self._att = _GaussMarkov(sc(model.att_sigma_rad), model.att_tau_s, dt_s, rng, model.smooth_s)  # type: ignore[arg-type]
+        self._att = _GaussMarkov(sc(model.att_sigma_rad), model.att_tau_s, dt_s, rng, model.att_smooth_s)  # type: ignore[arg-type]
         self._vel = _GaussMarkov(sc(model.vel_sigma_m_s), model.vel_tau_s, dt_s, rng, model.smooth_s)  # type: ignore[arg-type]
         self._wander = _GaussMarkov(sc(model.wander_sigma_m), model.wander_tau_s, dt_s, rng, model.smooth_s)  # type: ignore[arg-type]
         self._pos = [0.0, 0.0, 0.0]

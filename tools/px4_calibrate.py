@@ -122,7 +122,8 @@ AUTOPILOT_CASES = {"p+v+a": ("PX4 controller p+v+a RMS m", {}),
 
 def run(px4_dir: str | Path = PX4_DIR, cli: bool = True, duration_s: float = 30.0, collect_s: float = 60.0,
         limit_s: float | None = None, steps: tuple[float, ...] = (0.05, 0.1, 0.2), autopilot_s: float = 30.0,
-        autopilot_cases: tuple[str, ...] = tuple(AUTOPILOT_CASES), seed: int = 0, say=lambda text: None) -> list[dict]:
+        autopilot_cases: tuple[str, ...] = tuple(AUTOPILOT_CASES), step_repeats: int = 3, seed: int = 0,
+        say=lambda text: None) -> list[dict]:
     """Every calibration row; ``cli`` False flies the PD scenarios in-process (``px4_scenarios.pd_flight``).
     ``duration_s``: PD flights; ``limit_s``: the limit-cycle flights (default ``duration_s``)."""
     limit_s = duration_s if limit_s is None else limit_s
@@ -150,21 +151,21 @@ def run(px4_dir: str | Path = PX4_DIR, cli: bool = True, duration_s: float = 30.
                            {"tilt_rms_deg": (10.0, 90.0), "rate_rms_rad_s": (1.0, 100.0)})
     rows.append(_row("limit-cycle gains on the ideal vehicle: tilt RMS deg", ideal_limit["tilt_rms_deg"],
                      "-", "ideal stub", (0.0, 10.0)))
-    rows += _step_rows(steps, seed)
+    rows += _step_rows(steps, seed, step_repeats)
     rows += _autopilot_rows(autopilot_s, autopilot_cases, seed)
     return rows
 
 
-def _step_rows(steps: tuple[float, ...], seed: int) -> list[dict]:
+def _step_rows(steps: tuple[float, ...], seed: int, repeats: int) -> list[dict]:
     rows = []
     keys = (("onset_ms", "step onset ms"), ("rise63_ms", "step rise 63% ms"), ("rise90_ms", "step rise 90% ms"),
             ("overshoot_pct", "step overshoot %"))
     for roll in steps:
-        s = attitude_step("px4", roll, seed)
+        s = attitude_step("px4", roll, seed, repeats)
         for key, label in keys:
             a, b = QUOTED[label]
             band = None if key == "onset_ms" else (0.7 * a, 1.3 * b)
-            rows.append(_row(f"{label} ({roll:g} rad)", s[key], f"{a:g}-{b:g}", "quoted", band))
+            rows.append(_row(f"{label} ({roll:g} rad, mean of {repeats})", s[key], f"{a:g}-{b:g}", "quoted", band))
     return rows
 
 
@@ -194,7 +195,8 @@ def main() -> None:
     parser.add_argument("--px4-dir", default=str(PX4_DIR), help="the PX4 SITL logs (default ../shared/data/px4-sitl)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    kw: dict[str, Any] = dict(cli=False, duration_s=15.0, steps=(0.1,), autopilot_s=15.0) if args.quick else {}
+    kw: dict[str, Any] = dict(cli=False, duration_s=15.0, steps=(0.1,), step_repeats=1, autopilot_s=15.0) \
+        if args.quick else {}
     print(table(run(args.px4_dir, seed=args.seed, say=lambda text: print(text, flush=True), **kw)))
 
 

@@ -19,6 +19,7 @@ from sitl_stub.modes import Mode
 from sitl_stub.params import VehicleParams
 
 STEP_S = 0.01  # vehicle time per set-point
+SMOOTH_N = 5  # samples (4 ms apart) averaged for the step response
 MASK_ATTITUDE = 0b0000_0111  # ignore body rates: attitude + thrust
 MASK_PVA = 0b1000_0000_0000  # position, velocity, acceleration, yaw (ignore yaw rate)
 MASK_PV = 0b1001_1100_0000  # position, velocity, yaw (ignore acceleration and yaw rate)
@@ -56,11 +57,24 @@ class Driver:
         self.engine.autopilot.set_mode(Mode.OFFBOARD, self.engine.t_s)
 
 
-def attitude_step(profile: str, roll_rad: float, seed: int = 0, **vehicle: Any) -> dict[str, float]:
+def attitude_step(profile: str, roll_rad: float, seed: int = 0, repeats: int = 1, **vehicle: Any) -> dict[str, float]:
     """Roll step of ``roll_rad`` by SET_ATTITUDE_TARGET while hovering; times from the set-point (ms).
 
-    Measured on the published roll relative to its mean over the last 0.5 s before the step:
-    onset = first sample beyond 20 % (a threshold above the noise), 63 % and 90 % rise, overshoot (%)."""
+    Measured on the published roll relative to its mean over the last 0.5 s before the step, as a
+    moving average of SMOOTH_N samples (20 ms) and averaged over ``repeats`` flights (seeds ``seed``,
+    ``seed + 1`` ...) so that the vehicle's jitter from gyro noise (a few mrad) does not bias the peak:
+    onset = first sample beyond 20 %, 63 % and 90 % rise, overshoot (%), mean after 1 s."""
+    t, r = _step_curve(profile, roll_rad, seed, **vehicle)
+    for k in range(1, repeats):
+        r = r + _step_curve(profile, roll_rad, seed + k, **vehicle)[1]
+    r = r / repeats
+    first = (lambda level: float(t[np.argmax(r >= level)] * 1e3))  # noqa: E731
+    return {"roll_rad": roll_rad, "onset_ms": first(0.2), "rise63_ms": first(0.63), "rise90_ms": first(0.9),
+            "overshoot_pct": float((r.max() - 1.0) * 100.0), "final": float(np.mean(r[t > 1.0]))}
+
+
+def _step_curve(profile: str, roll_rad: float, seed: int, **vehicle: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(time since the step set-point s, smoothed roll response normalised by the step)."""
     d = Driver(profile, seed, **vehicle)
     d.hover_at()
     e, mav = d.engine, d.mav
@@ -72,12 +86,10 @@ def attitude_step(profile: str, roll_rad: float, seed: int = 0, **vehicle: Any) 
     step = mav.set_attitude_target_encode(0, 1, 1, MASK_ATTITUDE, quat.from_euler(roll_rad, 0.0, 0.0), 0, 0, 0,
                                           hover / math.cos(roll_rad))
     t0 = e.t_s
-    post = _sample(d, 1.5, step)
+    post = _sample(d, 1.5, step)[:374]  # same length whatever the seed
     base = float(np.mean(pre[pre[:, 0] > pre[-1, 0] - 0.5, 1]))
-    t, r = post[:, 0] - t0, (post[:, 1] - base) / roll_rad
-    first = (lambda level: float(t[np.argmax(r >= level)] * 1e3))  # noqa: E731
-    return {"roll_rad": roll_rad, "onset_ms": first(0.2), "rise63_ms": first(0.63), "rise90_ms": first(0.9),
-            "overshoot_pct": float((r.max() - 1.0) * 100.0), "final": float(np.mean(r[t > 1.0]))}
+    smooth = np.convolve(post[:, 1], np.ones(SMOOTH_N) / SMOOTH_N, mode="same")[SMOOTH_N:-SMOOTH_N]
+    return post[SMOOTH_N:-SMOOTH_N, 0] - t0, (smooth - base) / roll_rad
 
 
 def _sample(d: Driver, seconds: float, message: Any) -> np.ndarray:

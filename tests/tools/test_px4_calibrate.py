@@ -14,7 +14,8 @@ pytestmark = pytest.mark.timeout(120)
 
 def test_calibration_rows(px4_sitl_dir):
     rows = {r["figure"]: r for r in px4_calibrate.run(px4_sitl_dir, cli=False, duration_s=20.0, limit_s=10.0,
-                                                      steps=(0.1,), autopilot_s=20.0, autopilot_cases=("p+v+a",))}
+                                                      steps=(0.1,), step_repeats=1, autopilot_s=20.0,
+                                                      autopilot_cases=("p+v+a",))}
     print("\n" + px4_calibrate.table(list(rows.values())))
     # the PX4 side is computed from the logs: PX4_MEASURED.md's figures
     assert rows["PD RMS m"]["px4"] == pytest.approx(0.45, abs=0.01)
@@ -25,7 +26,8 @@ def test_calibration_rows(px4_sitl_dir):
     # the profile: every figure with an acceptance band inside it
     checked = {name: r for name, r in rows.items() if r["ok"] is not None}
     assert {"PD RMS m", "PD tilt RMS deg", "limit cycle tilt RMS deg", "limit cycle body-rate RMS rad/s",
-            "step rise 63% ms (0.1 rad)", "step overshoot % (0.1 rad)", "PX4 controller p+v+a RMS m"} <= set(checked)
+            "step rise 63% ms (0.1 rad, mean of 1)",
+            "step overshoot % (0.1 rad, mean of 1)", "PX4 controller p+v+a RMS m"} <= set(checked)
     assert all(r["ok"] for r in checked.values()), [n for n, r in checked.items() if not r["ok"]]
 
 
