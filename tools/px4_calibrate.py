@@ -49,6 +49,8 @@ CLI = {
     "collect": ["collect", "--trajectory", "spiral", "--inner", "autopilot"],
     "limit": ["fly", "--policy", "pd", "--pos-gains", "9.94,10.94", "--pd-feedforward", "--trajectory", "spiral",
               "--inner", "autopilot"],
+    "autopilot": ["fly", "--policy", "autopilot", "--trajectory", "spiral"],
+    "autopilot_pv": ["fly", "--policy", "autopilot", "--autopilot-setpoint", "pv", "--trajectory", "spiral"],
 }
 
 
@@ -133,7 +135,9 @@ def run(px4_dir: str | Path = PX4_DIR, cli: bool = True, duration_s: float = 30.
         if cli:
             prof = {"pd": cli_flight("pd", duration_s, Path(tmp), seed),
                     "collect": cli_flight("collect", collect_s, Path(tmp), seed),
-                    "limit": cli_flight("limit", limit_s, Path(tmp), seed)}
+                    "limit": cli_flight("limit", limit_s, Path(tmp), seed),
+                    "autopilot": cli_flight("autopilot", duration_s, Path(tmp), seed),
+                    "autopilot_pv": cli_flight("autopilot_pv", duration_s, Path(tmp), seed)}
         else:
             prof = {"pd": pd_flight("px4", duration_s=duration_s, seed=seed),
                     "limit": pd_flight("px4", 9.94, 10.94, True, duration_s=limit_s, seed=seed)}
@@ -151,6 +155,11 @@ def run(px4_dir: str | Path = PX4_DIR, cli: bool = True, duration_s: float = 30.
                            {"tilt_rms_deg": (10.0, 90.0), "rate_rms_rad_s": (1.0, 100.0)})
     rows.append(_row("limit-cycle gains on the ideal vehicle: tilt RMS deg", ideal_limit["tilt_rms_deg"],
                      "-", "ideal stub", (0.0, 10.0)))
+    for kind, label in (("autopilot", "PX4 controller p+v+a RMS m"), ("autopilot_pv", "PX4 controller p+v RMS m")):
+        if kind in prof:
+            q = QUOTED[label]
+            rows.append(_row(f"fly --policy {kind.replace('_pv', ' --autopilot-setpoint pv')} RMS m (CLI)",
+                             prof[kind]["rms_m"], q, "quoted", (q / 2, 2 * q)))
     rows += _step_rows(steps, seed, step_repeats)
     rows += _autopilot_rows(autopilot_s, autopilot_cases, seed)
     return rows
