@@ -33,5 +33,7 @@ def test_calibration_rows(px4_sitl_dir):
 
 def test_log_figures_give_the_trainer_thrust_gain(px4_sitl_dir):
     f = px4_calibrate.log_figures(px4_sitl_dir / "collect.mcap")
-    assert f["thrust_gain_m_s2"] == pytest.approx(18.32, abs=0.01) and f["hover_thrust"] == pytest.approx(0.535, abs=0.001)
+    # SIH physics: 4 rotors x SIH_T_MAX 5 N on SIH_MASS 1 kg = 20 m/s^2 per unit thrust; the drag-aware fit
+    # recovers it from PX4's EKF2 data (a drag-free one gave 18.32, PX4_MEASURED.md), and PX4's hover 0.494
+    assert f["thrust_gain_m_s2"] == pytest.approx(20.0, rel=0.02) and f["hover_thrust"] == pytest.approx(0.494, abs=0.01)
     assert f["attitude_on_4ms_grid"] == 1.0 and 230 < f["ATTITUDE Hz"] < 251 and f["LOCAL_POSITION_NED Hz"] < 126

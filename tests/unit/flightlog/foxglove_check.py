@@ -45,8 +45,12 @@ def strict(schema: Any) -> Any:
     return out
 
 
-def foxglove_messages(path: Path) -> Messages:
-    """``{schema name: [(topic, log_time_ns, message), ...]}`` of every ``foxglove.*`` channel."""
+def foxglove_messages(path: Path, clock: str = "log_time") -> Messages:
+    """``{schema name: [(topic, time_ns, message), ...]}`` of every ``foxglove.*`` channel.
+
+    ``clock``: ``"log_time"`` (host time, what the header stamps carry) or ``"publish_time"`` (the
+    vehicle's boot time; in lockstep the host clock runs at another pace).
+    """
     out: Messages = defaultdict(list)
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -55,7 +59,7 @@ def foxglove_messages(path: Path) -> Messages:
         topics = [c.topic for c in summary.channels.values() if names.get(c.schema_id, "").startswith("foxglove.")]
         for schema, channel, message in reader.iter_messages(topics=topics) if topics else ():
             assert schema.encoding == "jsonschema" and channel.message_encoding == "json", channel.topic
-            out[schema.name].append((channel.topic, message.log_time, json.loads(message.data)))
+            out[schema.name].append((channel.topic, getattr(message, clock), json.loads(message.data)))
     return out
 
 
@@ -113,7 +117,7 @@ def in_world(transforms: list[dict[str, Any]], child: str, point: Any = (0.0, 0.
 
 
 def as_seen_in_3d(msgs: Messages, last_s: float = 10.0) -> tuple[float, float]:
-    """What the 3D view shows over the reference's last ``last_s`` (host time), from the foxglove topics alone.
+    """What the 3D view shows over the reference's last ``last_s`` (``msgs``' clock), from the foxglove topics alone.
 
     Returns the RMS distance (m) between the vehicle (``base_link`` in ``world``, by the
     transform tree) and the reference pose (``ned``, put in ``world`` by the same tree), and
@@ -139,7 +143,7 @@ def check_flight_log(path: Path) -> tuple[dict[str, int], float, float]:
     counts = check_foxglove_messages(msgs)
     assert set(counts) == {"foxglove.PoseInFrame", "foxglove.PosesInFrame", "foxglove.FrameTransforms",
                            "foxglove.LocationFix", "foxglove.Log"}, counts
-    rms, lowest = as_seen_in_3d(msgs)
+    rms, lowest = as_seen_in_3d(foxglove_messages(path, clock="publish_time"))  # vehicle time
     print(f"\nfoxglove messages {counts}; in 3D, last 10 s: vehicle {rms:.3f} m RMS from the reference, "
           f"lowest {lowest:.2f} m up")
     return counts, rms, lowest
