@@ -15,7 +15,7 @@ from sitl_stub import ftp
 from sitl_stub.commands import command
 from sitl_stub.autopilot import StatusText
 from sitl_stub.modes import DENIED, SEVERITY_CRITICAL, Mode
-from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, PositionTarget, local_ned_target
+from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, local_ned_target
 from sitl_stub.px4params import decode_wire_value
 
 if TYPE_CHECKING:

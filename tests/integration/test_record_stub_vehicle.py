@@ -2,7 +2,6 @@
 
 import asyncio
 import statistics
-import time
 
 import pytest
 
