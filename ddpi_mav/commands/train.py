@@ -102,8 +102,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--window-s", type=_positive, default=None, metavar="T", help="integration window, s")
     g.add_argument("--smooth-hz", action="append", type=_per_loop(_non_negative, "--smooth-hz"), default=[],
                    metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training (0 = off)")
-    g.add_argument("--estimator", choices=("ols", "iv"), default=None,
-                   help="least squares (default) or instrumental variables (lagged windows as instruments)")
+    g.add_argument("--estimator", choices=("auto", "ols", "iv"), default=None,
+                   help="auto (default): instrumental variables on 0.2 s windows for the commanded formulation, least "
+                        "squares elsewhere; ols; or iv (instruments per --instruments)")
+    g.add_argument("--instruments", choices=("exogenous", "lagged"), default=None,
+                   help="iv: proxies from the logged exploration (default; lagged windows if the log has none) or "
+                        "lagged windows of the estimates")
     g.add_argument("--stride-s", type=_positive, default=None, metavar="S", help="spacing of window starts, s (overlap)")
     g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S", help="iv: gap before the instrument window, s")
     g.add_argument("--position-input", choices=("auto", "commanded", "realised"), default=None,
@@ -135,6 +139,7 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
                                         smooth_hz=pick(args.smooth_hz), estimator=args.estimator, stride_s=args.stride_s,
                                         iv_lag_s=args.iv_lag_s, kinematic_hz=args.kinematic_hz,
+                                        instruments=args.instruments,
                                         position_input=args.position_input,
                                         per_axis=per_axis if loop == "attitude" else None,
                                         keep_unconverged=True if args.keep_unconverged else None)

@@ -51,11 +51,18 @@ class Trajectory:
     ``[t[k], t[k+1])`` (zero-order hold, how set-points act), so a last row is ignored.
     Time must be strictly increasing; spacing may be non-uniform. Raises
     :class:`~ddpi_mav.errors.DataError` naming the offending index.
+
+    ``instrument_X`` / ``instrument_u`` (optional, shapes of ``X`` / ``u``): an instrument trajectory
+    for ``estimator="iv"``, e.g. noise-free proxies of the state and input built from exogenous
+    signals only (exploration, reference). Each window's instruments are then its moments on the
+    proxies over the same samples (no lag), instead of the moments of a lagged window.
     """
 
     t: FloatArray
     X: FloatArray
     u: FloatArray
+    instrument_X: FloatArray | None = field(default=None, repr=False)
+    instrument_u: FloatArray | None = field(default=None, repr=False)
     u_hold: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -84,11 +91,33 @@ class Trajectory:
             raise DataError(f"time not strictly increasing at index {k}: t[{k}] = {t[k]!r} <= t[{k - 1}] = {t[k - 1]!r}")
         for a in (t, X, u):
             a.setflags(write=False)
+        self._set_instruments(X.shape, u.shape)
         hold = u[: n - 1]
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "X", X)
         object.__setattr__(self, "u", u)
         object.__setattr__(self, "u_hold", hold)
+
+    def _set_instruments(self, x_shape: tuple[int, ...], u_shape: tuple[int, ...]) -> None:
+        if (self.instrument_X is None) != (self.instrument_u is None):
+            raise DataError("instrument_X and instrument_u must be given together")
+        if self.instrument_X is None:
+            return
+        zx, zu = np.array(self.instrument_X, dtype=float), np.array(self.instrument_u, dtype=float)
+        zx, zu = (zx.reshape(-1, 1) if zx.ndim == 1 else zx), (zu.reshape(-1, 1) if zu.ndim == 1 else zu)
+        if zx.shape != x_shape or zu.shape != u_shape:
+            raise DataError(f"instrument_X / instrument_u must have the shapes of X / u {x_shape} / {u_shape}, "
+                            f"got {zx.shape} / {zu.shape}")
+        _finite_check("instrument_X", zx)
+        _finite_check("instrument_u", zu[: x_shape[0] - 1])
+        object.__setattr__(self, "instrument_X", zx)
+        object.__setattr__(self, "instrument_u", zu)
+
+    def instrument_trajectory(self) -> Trajectory | None:
+        """The instrument proxies as a trajectory on the same times (None when not given)."""
+        if self.instrument_X is None:
+            return None
+        return Trajectory(self.t, self.instrument_X, self.instrument_u)
 
     @property
     def n_samples(self) -> int:
@@ -287,7 +316,8 @@ def compute_moments(
 
     ``estimator="iv"``: the instruments of a window are the moment row of the window of the same
     length that ends ``iv_lag_s`` (rounded to hold intervals, None = 1) before it starts, so they
-    share no sample with it; windows without such a predecessor in their run are left out.
+    share no sample with it; windows without such a predecessor in their run are left out. A
+    trajectory with instrument proxies (``Trajectory.instrument_X``) uses the same window on them instead.
     """
     m = trajectories[0].n_inputs
     lay = MomentLayout.build(critic, actor, Q, m, initial_policy is not None)
@@ -301,7 +331,8 @@ def compute_moments(
     for traj in trajectories:
         window = samples_for(traj, window_s)
         stride = samples_for(traj, stride_s) if stride_s is not None else window
-        lag = window + samples_for(traj, iv_lag_s) if iv else 0
+        ztraj = traj.instrument_trajectory() if iv else None
+        lag = window + samples_for(traj, iv_lag_s) if iv and ztraj is None else 0
         wins.append(window)
         strides.append(stride)
         lags.append(lag)
@@ -314,7 +345,8 @@ def compute_moments(
             a, b = int(chunk[0]), int(chunk[-1]) + window
             rows, psi, u = _chunk_rows(traj, a, b, chunk, window, lay, actor, R, initial_policy)
             if iv:
-                moment_qr.add(_chunk_rows(traj, a - lag, b - lag, chunk - lag, window, lay, actor, R, initial_policy)[0], rows)
+                zsrc = traj if ztraj is None else ztraj
+                moment_qr.add(_chunk_rows(zsrc, a - lag, b - lag, chunk - lag, window, lay, actor, R, initial_policy)[0], rows)
             else:
                 moment_qr.add(rows)
             total += rows.sum(axis=0)

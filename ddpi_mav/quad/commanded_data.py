@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ddpi_mav.errors import DataError
+from ddpi_mav.errors import ConfigError, DataError
 from ddpi_mav.learn.moments import Trajectory
-from ddpi_mav.quad import commanded, dataset, loops
+from ddpi_mav.quad import commanded, dataset, instruments, loops
 
 FloatArray = NDArray[np.float64]
 
@@ -26,7 +26,8 @@ class CommandedPiece:
 
     ``thrust`` (N,) is the applied thrust at each sample, ``euler`` / ``omega`` the measured attitude
     (rad) and body rates (rad/s), ``a_d`` the reference acceleration (NED, m/s^2); ``setpoints`` the
-    applied attitude set-points (:class:`Inputs` with ``q_wxyz``).
+    applied attitude set-points (:class:`Inputs` with ``q_wxyz``); ``exploration`` (N, 3) the logged
+    exploration held at the samples (NED, m/s^2; None when the log has none).
     """
 
     piece: dataset.PositionPiece
@@ -35,6 +36,7 @@ class CommandedPiece:
     euler: FloatArray
     omega: FloatArray
     setpoints: dataset.Inputs
+    exploration: FloatArray | None = None
 
 
 def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic_hz: float = 0.0) -> list[CommandedPiece]:
@@ -49,7 +51,9 @@ def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic
         j = np.clip(np.searchsorted(sp.t_s, t, side="right") - 1, 0, len(sp) - 1)
         a_d = dataset.on_grid(data.t_ref_s, np.nan_to_num(data.ref_a_ned_m_s2), t)
         piece = dataset.PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
-        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp))
+        ex = data.exploration
+        explore = None if ex is None else instruments.held(ex.t_s, ex.values, t)
+        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp, explore))
     return out
 
 
@@ -106,3 +110,24 @@ def inner_lag(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[flo
               for s in shifts]
     best = int(np.argmin(scores))
     return float(shifts[best]), float(scores[best]), float(scores[0])
+
+
+def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings: loops.LoopSettings, delay_s: float,
+                 say) -> tuple[list[Trajectory], dict]:
+    """The trajectories with exogenous instrument proxies (:mod:`ddpi_mav.quad.instruments`) when the
+    estimator is ``"iv"``, ``settings.instruments == "exogenous"`` and every piece has its exploration logged;
+    else unchanged (lagged-window instruments). Returns them and a summary of the first stage."""
+    if settings.instruments not in ("exogenous", "lagged"):
+        raise ConfigError(f"instruments must be 'exogenous' or 'lagged', got {settings.instruments!r}")
+    if settings.estimator != "iv" or settings.instruments != "exogenous":
+        return trajs, {"kind": "none" if settings.estimator != "iv" else "lagged"}
+    if any(c.exploration is None for c in pieces):
+        say("position loop: the log holds no exploration signal: lagged-window instruments")
+        return trajs, {"kind": "lagged", "reason": "no exploration logged"}
+    bank = [instruments.regressors(t.t, c.exploration, delay_s) for t, c in zip(trajs, pieces)]
+    out, r2 = instruments.with_proxies(trajs, bank, list(range(12)))
+    names = [commanded.STATE_NAMES[j] for j in range(12)] + ["u_n", "u_e", "u_d"]
+    shown = {n: float(v) for n, v in zip(names, r2) if n[-1] != "d" and not n.startswith(("e_pd", "e_vd", "a_d", "adot_d"))}
+    say("position loop: exogenous instruments (proxies from the logged exploration); share of each signal they "
+        "explain: " + ", ".join(f"{n} {v:.2f}" for n, v in shown.items()))
+    return out, {"kind": "exogenous", "explained": shown, "regressors": int(bank[0].shape[1])}

@@ -19,6 +19,10 @@ from ddpi_mav.quad import commanded, loops
 from ddpi_mav.quad.training import _check_fit, _check_value, _combine
 
 AXES = ("north", "east", "down")
+#: what to do when the data do not determine the law (measured on the PX4 SIH logs: 0.06 m/s^2 RMS of
+#: exploration per axis over 60 s is refused, 1.2 m/s^2 over 120 s converges; docs/autopilot_loop.md)
+EXPLORATION_HINT = ("the exploration is too small against the estimate errors: collect longer or with a larger "
+                    "--explore-pos-amp")
 
 
 def _active(X_all: np.ndarray, variables: tuple[int, ...]) -> tuple[list[int], dict[str, str]]:
@@ -44,6 +48,7 @@ def _cost(settings: loops.LoopSettings, axis: int) -> np.ndarray:
 def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis: int, say) -> ControlLaw:
     """The law of one axis (its input column only)."""
     label = f"position/{AXES[axis]}"
+    settings = settings.resolved(commanded=True)
     X_all = np.concatenate([t.X for t in trajs])
     active, excluded = _active(X_all, commanded.axis_variables(axis))
     offsets = (0,) if settings.offsets else ()
@@ -61,12 +66,14 @@ def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis:
         stride_s=settings.stride_s, iv_lag_s=settings.iv_lag_s,
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
     try:
-        trainer.fit([Trajectory(t.t, t.X, t.u[:, [axis]]) for t in trajs])
+        trainer.fit([Trajectory(t.t, t.X, t.u[:, [axis]], t.instrument_X,
+                                None if t.instrument_u is None else t.instrument_u[:, [axis]]) for t in trajs])
     except InsufficientExcitationError as error:
         raise type(error)(f"{label}: {error}") from None
     name = loops.POSITION_INPUT_NAMES[axis]
     _check_fit(trainer, [name], settings, f"{label}: ")
-    _check_value(crit, trainer.critic_weights_, [2 * axis, 2 * axis + 1], list(commanded.STATE_NAMES[2 * axis:2 * axis + 2]), f"{label}: ")
+    _check_value(crit, trainer.critic_weights_, [2 * axis, 2 * axis + 1], list(commanded.STATE_NAMES[2 * axis:2 * axis + 2]), f"{label}: ",
+                 EXPLORATION_HINT)
     W = np.zeros((act.shape[0], 3))
     W[:, axis] = trainer.actor_weights_[:, 0]
     const = float(W[np.flatnonzero(act.sum(axis=1) == 0)[0], axis]) if settings.offsets else 0.0

@@ -21,6 +21,7 @@ from scipy.interpolate import CubicHermiteSpline
 from ddpi_mav import frames
 from ddpi_mav.errors import DataError, LogFormatError
 from ddpi_mav.flightlog import FlightLog
+from ddpi_mav.flightlog.schema import EXCITATION_TOPIC
 from ddpi_mav.learn.moments import Trajectory
 from ddpi_mav.learn.smoothing import lowpass_zero_phase
 from ddpi_mav.link.px4_modes import decode_custom_mode
@@ -85,6 +86,7 @@ class FlightData:
     inner: str | None = None
     behaviour: dict = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    exploration: Inputs | None = None  # the position loop's logged exploration signal (NED, m/s^2), if any
 
     def describe(self) -> dict[str, Any]:
         """Summary for the laws file (``logs`` entries)."""
@@ -120,7 +122,24 @@ def flight_data(log: FlightLog, allow_truncated: bool = False) -> FlightData:
         ref_a_ned_m_s2=_vector(ref, "a_ned_m_s2", 3), ref_euler_rad=_vector(ref, "euler_d_rad", 3),
         ref_euler_rate_rad_s=_vector(ref, "euler_rate_d_rad_s", 3), segments=segments,
         inner=_json(meta.get("inner")).get("mode"), behaviour=_json(meta.get("behaviour")), notes=tuple(notes),
+        exploration=_exploration(log),
     )
+
+
+def _exploration(log: FlightLog) -> Inputs | None:
+    """The position loop's exploration (``/ddpi/excitation``, vehicle clock), None when the log has none."""
+    td = log.topics.get(EXCITATION_TOPIC)
+    if td is None or len(td.fields.get("t_boot_s", ())) == 0:
+        return None
+    keep = np.asarray(td.fields["loop"]) == "position"
+    t = np.asarray(td.fields["t_boot_s"], float)[keep]
+    values = np.asarray(td.fields["value"], float)[keep]
+    ok = np.isfinite(t) & np.all(np.isfinite(values), axis=1) if values.ndim == 2 and values.shape[1:] == (3,) else None
+    if ok is None or not np.any(ok):
+        return None
+    t, values = t[ok], values[ok]
+    order = np.argsort(t, kind="stable")
+    return Inputs(t[order], values[order], "excitation")
 
 
 def _json(text: str | None) -> dict:

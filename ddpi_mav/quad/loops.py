@@ -237,9 +237,21 @@ class LoopSettings:
     offsets: bool = True  # autopilot path: a constant in the bases (learns constant input offsets)
     position_input: str = "auto"  # autopilot logs: "auto" (by the inner-loop mismatch), "commanded" or "realised"
     kinematic_hz: float = 0.5  # autopilot path: velocity made consistent with the position below this (Hz; 0 = off)
-    estimator: str = "ols"  # "ols" or "iv" (instrumental variables, ddpi_mav.learn.estimators)
+    estimator: str = "auto"  # "ols", "iv" (instrumental variables) or "auto" (commanded formulation: iv, else ols)
     stride_s: float | None = None  # spacing of window starts (None: the window length, no overlap)
     iv_lag_s: float | None = None  # "iv": gap before the instrument window (None: one interval)
+    instruments: str = "exogenous"  # "iv": proxies from the logged exploration (if any) or "lagged" windows
+    commanded_window_s: float = 0.2  # "auto" on the commanded formulation: window length (s)
+    commanded_stride_s: float = 0.016  # "auto" on the commanded formulation: spacing of window starts (s)
+
+    def resolved(self, commanded: bool) -> LoopSettings:
+        """Settings with ``estimator="auto"`` resolved: exogenous-instrument IV on ``commanded_window_s``
+        windows every ``commanded_stride_s`` on the commanded formulation, least squares elsewhere."""
+        if self.estimator != "auto":
+            return self
+        if not commanded:
+            return replace(self, estimator="ols")
+        return replace(self, estimator="iv", window_s=self.commanded_window_s, stride_s=self.commanded_stride_s)
 
     def Q_matrix(self) -> FloatArray:
         return np.diag(np.asarray(self.Q_e, float))
@@ -252,7 +264,8 @@ class LoopSettings:
                 "critic_degrees": list(self.critic_degrees), "actor_degrees": list(self.actor_degrees),
                 "window_s": self.window_s, "tol": self.tol, "max_iter": self.max_iter, "per_axis": self.per_axis,
                 "smooth_hz": self.smooth_hz, "q_inner": list(self.q_inner), "offsets": self.offsets,
-                "position_input": self.position_input, "kinematic_hz": self.kinematic_hz, "estimator": self.estimator, "stride_s": self.stride_s, "iv_lag_s": self.iv_lag_s}
+                "position_input": self.position_input, "kinematic_hz": self.kinematic_hz, "estimator": self.estimator, "stride_s": self.stride_s, "iv_lag_s": self.iv_lag_s,
+                "instruments": self.instruments}
 
 
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)

@@ -139,9 +139,14 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         delay, fit = commanded_data.estimate_delay(cpieces, gain)
         say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
             f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift)")
-        law = fit_commanded(commanded_data.commanded_trajectories(cpieces, gain, delay), settings, gains, say)
+        settings = settings.resolved(commanded=True)
+        trajs = commanded_data.commanded_trajectories(cpieces, gain, delay)
+        trajs, first_stage = commanded_data.instrumented(trajs, cpieces, settings, delay, say)
+        law = fit_commanded(trajs, settings, gains, say)
+        law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage})
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
+        settings = settings.resolved(commanded=False)
         law = _fit_loop("position", dataset.position_trajectories(pieces, gain), settings, gains, tuple(range(12)),
                         (0, 1, 2), say, "position")
     diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_lag_s": lag}
@@ -155,6 +160,7 @@ def fit_attitude(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     if not torque_logs:
         raise DdpiError("no torque data: every log was flown with the autopilot's attitude controller "
                         "(--inner autopilot); collect with --inner torque to learn the attitude loop")
+    settings = settings.resolved(commanded=False)
     trajs = [t for d in torque_logs for t in dataset.attitude_trajectories(d, settings.smooth_hz)]
     _enough("attitude", [t.t for t in trajs])
     gains = _behaviour("attitude", torque_logs)
@@ -227,7 +233,11 @@ def _check_fit(trainer: PolicyIterationTrainer, inputs: list[str], settings: loo
             "more or more varied data, or --keep-unconverged to write it anyway")
 
 
-def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], names: list[str], prefix: str) -> None:
+ATTITUDE_HINT = "for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help"
+
+
+def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], names: list[str], prefix: str,
+                 hint: str = ATTITUDE_HINT) -> None:
     """The learned cost-to-go must be positive definite in the tracking error (it integrates X'QX + u'Ru >= 0).
 
     A clearly negative eigenvalue means the iteration left the stabilising solution (data that do not
@@ -239,7 +249,7 @@ def _check_value(crit: np.ndarray, weights: np.ndarray, error_vars: list[int], n
         raise InsufficientExcitationError(
             f"{prefix}the learned value is not positive definite in the error ({', '.join(names)}): eigenvalues "
             f"{', '.join(f'{e:.3g}' for e in ev)}; the iteration left the stabilising solution, so the data do not support "
-            "this loop (for the attitude loop: collect with smaller --explore-pos-amp, see ddpi-mav train --help)")
+            f"this loop ({hint})")
 
 
 def _combine(parts: list[ControlLaw], axis_names: tuple[str, ...] = ("roll", "pitch", "yaw"), merge=None) -> ControlLaw:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import ddpi_mav.learn.trainer as trainer_module
-from ddpi_mav.errors import ConfigError, InsufficientExcitationError
+from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
 from ddpi_mav.examples.signals import measurement_noise
 from ddpi_mav.learn import Trajectory
 from ddpi_mav.learn.moments import compute_moments
@@ -102,3 +102,24 @@ def test_iv_feedback_still_exact_along_one_reference(zoh):
 def test_bad_estimator_settings_are_config_errors(clean, change, match):
     with pytest.raises(ConfigError, match=match):
         tracking_trainer(**change).fit(clean)
+
+
+
+@pytest.mark.parametrize("seed", [None, 0])
+def test_supplied_instrument_proxies_replace_the_lagged_window(clean, seed):
+    """Proxies independent of the noise (here the noise-free states: an ideal first stage) are used over the
+    same window (no lag): exact on noise-free data, within 2e-3 of the ARE on the noisy log."""
+    data = clean if seed is None else noisy(clean, seed)
+    K_star, P_star = augmented_are()
+    trainer = tracking_trainer(**IV).fit(Trajectory(data.t, data.X, data.u, instrument_X=clean.X, instrument_u=clean.u))
+    K, P = learned(trainer)
+    assert trainer.converged_ and rel(K, K_star) < (1e-5 if seed is None else 2e-3)
+    d = trainer.diagnostics_
+    assert d["iv_lag_samples"] == [0] and d["windows"] == len(clean.t) - 20  # no window lost to a lag
+
+def test_instrument_proxies_must_match_the_data():
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(DataError, match="instrument_X / instrument_u must have the shapes"):
+        Trajectory(t, np.zeros((11, 2)), np.zeros((10, 1)), instrument_X=np.zeros((11, 3)), instrument_u=np.zeros((10, 1)))
+    with pytest.raises(DataError, match="given together"):
+        Trajectory(t, np.zeros((11, 2)), np.zeros((10, 1)), instrument_X=np.zeros((11, 2)))

@@ -1,0 +1,86 @@
+"""Exogenous instruments for the position loop: noise-free proxies of the state and input (pure).
+
+The estimates a real autopilot logs (EKF2) carry errors that are slowly varying (attitude errors of
+1-2 deg, velocity errors correlated over seconds) and fed back by the behaviour policy, so a lagged
+window of the same estimates is no instrument (it correlates with the errors). Two signals in the
+log are exact and independent of the estimate errors: the exploration added to the input
+(``/ddpi/excitation``) and the reference. Only the exploration is used: the estimate errors follow
+the manoeuvre (EKF2's tilt error is driven by the acceleration along the reference), so the reference
+correlates with them (measured on the PX4 logs: reference-driven instruments give different
+inner-loop gains on north and east). The first stage regresses the measured error and inner states
+and the input on a bank of causal linear filters of the exploration (first- and second-order
+low-passes, time constants :data:`TAUS_S`, also of the exploration delayed by the inner loop's dead
+time); the fitted values are the proxies (:class:`~ddpi_mav.learn.moments.Trajectory`
+``instrument_X`` / ``instrument_u``; the exact reference is kept), whose window moments are the
+instruments of two-stage least squares: consistent whatever the colour of the estimate errors, as
+long as they are independent of the exploration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ddpi_mav.learn.moments import Trajectory
+
+FloatArray = NDArray[np.float64]
+
+#: time constants of the low-pass filter bank (s)
+TAUS_S = (0.03, 0.08, 0.2, 0.5, 1.2, 3.0)
+
+
+def held(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
+    """Zero-order hold of ``values[j]`` (acting from ``t_src[j]`` on) at the times ``t``; zero before the first."""
+    j = np.searchsorted(t_src, t, side="right") - 1
+    out = values[np.clip(j, 0, len(values) - 1)].astype(float)
+    out[j < 0] = 0.0
+    return out
+
+
+def lowpass_bank(t: FloatArray, signals: FloatArray, taus_s: tuple[float, ...] = TAUS_S) -> FloatArray:
+    """Causal first- and second-order (two cascaded first-order) low-passes of held signals (N, s).
+
+    Columns: the signals, then per time constant the first-order and second-order outputs
+    (N, s (1 + 2 len(taus))); each filter starts at the signal's first value (exact discretisation).
+    """
+    h = np.diff(t)
+    cols = [signals]
+    for tau in taus_s:
+        alpha = 1.0 - np.exp(-h / tau)
+        y1 = np.empty_like(signals)
+        y2 = np.empty_like(signals)
+        y1[0] = y2[0] = signals[0]
+        for k in range(len(h)):
+            y1[k + 1] = y1[k] + alpha[k] * (signals[k] - y1[k])
+            y2[k + 1] = y2[k] + alpha[k] * (y1[k] - y2[k])
+        cols += [y1, y2]
+    return np.hstack(cols)
+
+
+def regressors(t: FloatArray, exploration: FloatArray, delay_s: float) -> FloatArray:
+    """First-stage regressors on one segment: a constant and the filter bank of the exploration (N, e) and of
+    the exploration delayed by ``delay_s`` (held)."""
+    delayed = held(t + delay_s, exploration, t) if delay_s > 0 else exploration
+    signals = np.hstack([exploration, delayed])
+    return np.hstack([np.ones((len(t), 1)), lowpass_bank(t, signals)])
+
+
+def with_proxies(trajs: list[Trajectory], bank: list[FloatArray], columns: list[int]) -> tuple[list[Trajectory], FloatArray]:
+    """Trajectories carrying instrument proxies: ``X[:, columns]`` and ``u`` replaced by their least-squares
+    fit on the regressors ``bank`` (one (N, k) array per trajectory, one fit pooled over all); other columns
+    (the exact reference) kept. Also returns, per column then per input, the fraction of the measured
+    signal's spread the proxies explain (R^2)."""
+    F = np.vstack([b[:-1] for b in bank])
+    Y = np.vstack([np.hstack([t.X[:-1, columns], t.u_hold]) for t in trajs])
+    beta = np.linalg.lstsq(F, Y, rcond=None)[0]
+    fit = F @ beta
+    r2 = 1.0 - np.sum((Y - fit) ** 2, axis=0) / np.maximum(np.sum((Y - Y.mean(0)) ** 2, axis=0), 1e-300)
+    out = []
+    nx = len(columns)
+    for tr, b in zip(trajs, bank):
+        Z = b @ beta
+        zx = np.array(tr.X, dtype=float)
+        zx[:, columns] = Z[:, :nx]
+        out.append(Trajectory(tr.t, tr.X, tr.u, instrument_X=zx, instrument_u=Z[: tr.u.shape[0], nx:]))
+    return out, r2
+
