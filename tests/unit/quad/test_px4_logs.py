@@ -41,7 +41,8 @@ def test_px4_long_log_trains_a_converged_commanded_law_with_default_settings(px4
         P = quadratic_matrix(PolynomialBasis.from_exponents(crit), law.critic_weights)[np.ix_([2 * axis, 2 * axis + 1],
                                                                                               [2 * axis, 2 * axis + 1])]
         assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > 0.0
-        # stabilising on SIH's inner loop as measured (PX4_MEASURED.md: ~11 rad/s, zeta ~0.6; drag 1 /s)
+        # stabilising on SIH's inner loop as measured (PX4_MEASURED.md: ~11 rad/s, zeta ~0.6; drag 1 /s), without
+        # its dead time (with 76 ms it is not: docs/autopilot_loop.md section 5)
         wn, zeta = 11.0, 0.6
         A = np.array([[0, 1, 0, 0], [0, -1.0, 1, 0], [0, 0, 0, 1], [0, 0, -wn**2, -2 * zeta * wn]], float)
         gain = np.array([k_p, k_v, K_inner[axis, 2 * axis], K_inner[axis, 2 * axis + 1]])
