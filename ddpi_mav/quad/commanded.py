@@ -85,16 +85,51 @@ def commanded_accel(thrust_sp: ArrayLike, q_sp_wxyz: ArrayLike, accel_per_thrust
 DELAY_CANDIDATES_S = np.arange(0.0, 0.1501, 0.004)
 
 
+def _arx_rows(a: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+    return np.stack([a[1:-1], a[:-2], u[1:], u[:-1], np.ones(len(a) - 2)], axis=-1), a[2:]
+
+
 def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
     """Relative residual of ``a[k+1] = c1 a[k] + c2 a[k-1] + c3 u[k] + c4 u[k-1] + c0`` (one axis, ARX(2, 2)).
 
     ``a`` (N,) the realised acceleration at the samples, ``u`` (N-1,) the commanded one held over each
     interval (shifted by a candidate dead time): the shift that explains ``a`` best is the dead time.
     """
-    A = np.stack([a[1:-1], a[:-2], u[1:], u[:-1], np.ones(len(a) - 2)], axis=-1)
-    y = a[2:]
+    A, y = _arx_rows(a, u)
     theta = np.linalg.lstsq(A, y, rcond=None)[0]
     return float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
+
+
+def arx_fit(pairs: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
+    """``[c1, c2, c3, c4, c0]`` of the ARX(2, 2) model of :func:`delay_fit_residual`, pooled over ``(a, u)`` pieces."""
+    rows = [_arx_rows(a, u) for a, u in pairs]
+    return np.linalg.lstsq(np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]), rcond=None)[0]
+
+
+def closed_loop_radius(arx: FloatArray, h_s: float, delay_steps: int, drag_1_s: float, gains: ArrayLike) -> float:
+    """Spectral radius of one horizontal axis under ``u = -K [e_p, e_v, a, adot]`` on the identified plant.
+
+    Plant (sample period ``h_s``): ``p+ = p + h v``, ``v+ = (1 - d h) v + h a``, the ARX(2, 2) inner loop
+    ``arx`` driven by the command issued ``delay_steps`` samples earlier; ``adot ~ (a_k - a_{k-1}) / h``.
+    Below 1: stable through the inner loop and its dead time (the cost of the law is not involved).
+    """
+    kp, kv, ka, kd = (float(g) for g in gains)
+    D, n = int(delay_steps), 5 + int(delay_steps)
+    eye = np.eye(n)
+    command = np.zeros(n)
+    command[:4] = [-kp, -kv, -ka - kd / h_s, kd / h_s]
+    acting = command if D == 0 else eye[4 + D]
+    M = np.zeros((n, n))
+    M[0, :2] = [1.0, h_s]
+    M[1, 1:3] = [1.0 - drag_1_s * h_s, h_s]
+    M[2] = arx[0] * eye[2] + arx[1] * eye[3] + arx[2] * acting + arx[3] * eye[4]
+    M[3, 2] = 1.0
+    M[4] = acting  # the input that acted at the last sample
+    if D:
+        M[5] = command
+        for j in range(6, n):
+            M[j, j - 1] = 1.0
+    return float(np.abs(np.linalg.eigvals(M)).max())
 
 
 #: the commanded formulation is used when the inner loop lags more than this (s): the shift of the commanded

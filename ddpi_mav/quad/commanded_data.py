@@ -82,6 +82,14 @@ def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tupl
                                                        "residual_at_zero": float(np.sqrt(scores[0]))}
 
 
+def inner_models(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float) -> list[FloatArray]:
+    """Per horizontal axis the ARX(2, 2) inner loop (:func:`ddpi_mav.quad.commanded.arx_fit`) at the dead time."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    inputs = [_commanded_inputs(c, k, delay_s) for c in pieces]
+    return [commanded.arx_fit([(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)]) for ax in commanded.HORIZONTAL]
+
+
 def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:
     """``X`` (18, :func:`ddpi_mav.quad.commanded.augmented`), ``u`` = commanded horizontal (acting ``delay_s``
     after the set-point took effect: the inner loop's dead time), realised vertical."""

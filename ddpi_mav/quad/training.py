@@ -134,7 +134,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         f"{gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} windows")
     gains = _behaviour("position", data)
     if autopilot:
-        from ddpi_mav.quad.commanded_fit import fit_commanded
+        from ddpi_mav.quad.commanded_fit import check_stability, fit_commanded
 
         delay, fit = commanded_data.estimate_delay(cpieces, gain)
         say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
@@ -143,7 +143,9 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         trajs = commanded_data.commanded_trajectories(cpieces, gain, delay)
         trajs, first_stage = commanded_data.instrumented(trajs, cpieces, settings, delay, say)
         law = fit_commanded(trajs, settings, gains, say)
-        law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage})
+        h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
+        radii = check_stability(law, commanded_data.inner_models(cpieces, gain, delay), h, delay, gain.drag_1_s[0], say)
+        law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii})
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
         settings = settings.resolved(commanded=False)

@@ -118,3 +118,41 @@ def test_axes_laws_merge_into_one_basis_with_one_constant():
     X = np.array([[0.5, -2.0], [1.5, 3.0]])
     feats = lambda e: np.prod(X[:, None, :] ** e[None], axis=-1)  # noqa: E731
     np.testing.assert_allclose(feats(unique) @ merged, feats(exps) @ W)
+
+
+def _zoh_arx(h: float) -> np.ndarray:
+    """ARX(2, 2) coefficients of the exact zero-order-hold discretisation of wn^2 / (s^2 + 2 zeta wn s + wn^2)."""
+    from scipy.signal import cont2discrete
+
+    num, den, _ = cont2discrete(([WN**2], [1.0, 2 * ZETA * WN, WN**2]), h, method="zoh")
+    b, a = np.ravel(num)[-2:], np.ravel(den)
+    return np.array([-a[1], -a[2], b[0], b[1], 0.0])
+
+
+def _continuous_max_real(gains, delay_s: float) -> float:
+    """Largest real part of the continuous closed loop, the delay as a 3rd-order Pade approximant (independent answer)."""
+    from math import factorial
+
+    from scipy.interpolate import pade
+    from scipy.signal import tf2ss
+
+    p, q = pade([(-delay_s) ** k / factorial(k) for k in range(7)], 3)
+    Ad, Bd, Cd, Dd = tf2ss(p.coeffs / q.coeffs[0], q.coeffs / q.coeffs[0])
+    A = np.array([[0, 1, 0, 0], [0, -DRAG, 1, 0], [0, 0, 0, 1], [0, 0, -WN**2, -2 * ZETA * WN]], float)
+    B = np.array([[0.0], [0.0], [0.0], [WN**2]])
+    K = np.atleast_2d(np.asarray(gains, float))
+    return float(np.linalg.eigvals(np.block([[A - B @ Dd @ K, B @ Cd], [-Bd @ K, Ad]])).real.max())
+
+
+@pytest.mark.parametrize("gains", [(9.94, 9.98, 1.12, 0.066), (4.0, 4.0, 0.0, 0.0), (10.13, 9.23, 0.83, -0.022),
+                                   (10.0, 10.0, -1.3, -0.1)])
+@pytest.mark.parametrize("delay_s", [0.0, 0.04, 0.08])
+def test_the_closed_loop_radius_agrees_with_the_continuous_plant(gains, delay_s):
+    h = 0.004
+    radius = commanded.closed_loop_radius(_zoh_arx(h), h, int(round(delay_s / h)), DRAG, gains)
+    rate = _continuous_max_real(gains, delay_s) if delay_s > 0 else float(np.linalg.eigvals(
+        np.array([[0, 1, 0, 0], [0, -DRAG, 1, 0], [0, 0, 0, 1], [0, 0, -WN**2, -2 * ZETA * WN]])
+        - np.outer([0, 0, 0, WN**2], gains)).real.max())
+    assert (radius < 1.0) == (rate < 0.0)
+    # the discrete adot (a difference quotient) and the Pade delay differ by up to ~0.08 1/s in the decay rate
+    assert np.log(radius) / h == pytest.approx(rate, abs=0.1 + 0.1 * abs(rate))

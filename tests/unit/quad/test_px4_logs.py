@@ -7,10 +7,12 @@ drag 1 N/(m/s) (1 /s), attitude onset 70-95 ms after the set-point (PX4_MEASURED
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from ddpi_mav.errors import InsufficientExcitationError
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
-from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
+from ddpi_mav.quad import commanded, commanded_data, commanded_fit, dataset, loops, training
 
 
 def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(px4_sitl_dir):
@@ -25,25 +27,34 @@ def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(
     assert lag > commanded.INNER_LAG_LIMIT_S and at_lag < at_zero  # PX4's attitude loop is part of the plant
 
 
-def test_px4_long_log_trains_a_converged_commanded_law_with_default_settings(px4_sitl_dir):
-    """collect_long.mcap (120 s, exploration 0.35 m/s^2 per sine): exogenous-instrument IV (the default on the
-    commanded formulation) converges where least squares and lagged-window IV left the stabilising solution."""
+def test_px4_long_log_converges_with_exogenous_instruments_but_its_law_is_refused_as_unstable(px4_sitl_dir, monkeypatch):
+    """collect_long.mcap (120 s, exploration 0.35 m/s^2 per sine), default settings: exogenous-instrument IV (the
+    default on the commanded formulation) converges to a value positive definite on the error block, where least
+    squares and lagged-window IV left the stabilising solution; but the law's inner-state gains make it unstable
+    through the inner loop identified from the data with its dead time (flown on the stub's PX4 profile it
+    limit-cycles, docs/autopilot_loop.md section 5), so train refuses it, with the spectral radius."""
+    seen = []
+    real = commanded_fit.check_stability
+
+    def spy(law, *args):
+        seen.append(law)
+        return real(law, *args)
+
+    monkeypatch.setattr(commanded_fit, "check_stability", spy)
     data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_long.mcap"))]
-    settings = loops.DEFAULTS["position"]
-    law = training.fit_position(data, settings, lambda m: None)
+    with pytest.raises(InsufficientExcitationError, match=r"position/north: the learned law .* not stable on the inner "
+                                                          r"loop identified from the data .*spectral radius 1\.0"):
+        training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
+    (law,) = seen
     assert law.converged and law.formulation == commanded.FORMULATION
-    assert law.diagnostics["instruments"]["kind"] == "exogenous"
     K, K_inner = law.linear_gains()
+    wn, zeta = 11.0, 0.6  # SIH's inner loop as measured (PX4_MEASURED.md), drag 1 /s
+    A = np.array([[0, 1, 0, 0], [0, -1.0, 1, 0], [0, 0, 0, 1], [0, 0, -wn**2, -2 * zeta * wn]], float)
     for axis in commanded.HORIZONTAL:
         k_p, k_v = K[axis, 2 * axis], K[axis, 2 * axis + 1]
         assert np.isfinite(K).all() and 5.0 < k_p < 20.0 and 5.0 < k_v < 20.0  # model optimum 9.94 / 9.98
-        crit = law.critic_exponents
-        P = quadratic_matrix(PolynomialBasis.from_exponents(crit), law.critic_weights)[np.ix_([2 * axis, 2 * axis + 1],
-                                                                                              [2 * axis, 2 * axis + 1])]
+        err = [2 * axis, 2 * axis + 1]
+        P = quadratic_matrix(PolynomialBasis.from_exponents(law.critic_exponents), law.critic_weights)[np.ix_(err, err)]
         assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > 0.0
-        # stabilising on SIH's inner loop as measured (PX4_MEASURED.md: ~11 rad/s, zeta ~0.6; drag 1 /s), without
-        # its dead time (with 76 ms it is not: docs/autopilot_loop.md section 5)
-        wn, zeta = 11.0, 0.6
-        A = np.array([[0, 1, 0, 0], [0, -1.0, 1, 0], [0, 0, 0, 1], [0, 0, -wn**2, -2 * zeta * wn]], float)
         gain = np.array([k_p, k_v, K_inner[axis, 2 * axis], K_inner[axis, 2 * axis + 1]])
-        assert np.linalg.eigvals(A - np.outer([0, 0, 0, wn**2], gain)).real.max() < 0.0
+        assert np.linalg.eigvals(A - np.outer([0, 0, 0, wn**2], gain)).real.max() < 0.0  # stable without the dead time
