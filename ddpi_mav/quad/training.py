@@ -137,10 +137,12 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         from ddpi_mav.quad.commanded_fit import check_stability, fit_commanded
 
         delay, fit = commanded_data.estimate_delay(cpieces, gain)
-        say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (commanded input shifted by it; ARX residual "
-            f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift)")
+        say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (ARX residual "
+            f"{fit['residual_at_best']:.4f}, {fit['residual_at_zero']:.4f} without the shift); commanded input "
+            + ("shifted by it" if settings.shift_dead_time else "not shifted (the law then accounts for it)"))
         settings = settings.resolved(commanded=True)
-        trajs = commanded_data.commanded_trajectories(cpieces, gain, delay)
+        shift = delay if settings.shift_dead_time else 0.0  # unshifted: the inner-state model absorbs the dead time
+        trajs = commanded_data.commanded_trajectories(cpieces, gain, shift)
         trajs, first_stage = commanded_data.instrumented(trajs, cpieces, settings, delay, say)
         law = fit_commanded(trajs, settings, gains, say)
         h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))

@@ -7,12 +7,9 @@ drag 1 N/(m/s) (1 /s), attitude onset 70-95 ms after the set-point (PX4_MEASURED
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
-from ddpi_mav.errors import InsufficientExcitationError
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
-from ddpi_mav.quad import commanded, commanded_data, commanded_fit, dataset, loops, training
+from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
 
 
 def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(px4_sitl_dir):
@@ -27,26 +24,17 @@ def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(
     assert lag > commanded.INNER_LAG_LIMIT_S and at_lag < at_zero  # PX4's attitude loop is part of the plant
 
 
-def test_px4_long_log_converges_with_exogenous_instruments_but_its_law_is_refused_as_unstable(px4_sitl_dir, monkeypatch):
+def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_settings(px4_sitl_dir):
     """collect_long.mcap (120 s, exploration 0.35 m/s^2 per sine), default settings: exogenous-instrument IV (the
     default on the commanded formulation) converges to a value positive definite on the error block, where least
-    squares and lagged-window IV left the stabilising solution; but the law's inner-state gains make it unstable
-    through the inner loop identified from the data with its dead time (flown on the stub's PX4 profile it
-    limit-cycles, docs/autopilot_loop.md section 5), so train refuses it, with the spectral radius."""
-    seen = []
-    real = commanded_fit.check_stability
-
-    def spy(law, *args):
-        seen.append(law)
-        return real(law, *args)
-
-    monkeypatch.setattr(commanded_fit, "check_stability", spy)
+    squares and lagged-window IV left the stabilising solution, and the law is stable on the inner loop identified
+    from the data with its dead time; the gains learned with the input shifted by the dead time (the earlier
+    default, a limit cycle on the stub's PX4 profile, docs/autopilot_loop.md section 5) are not."""
     data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_long.mcap"))]
-    with pytest.raises(InsufficientExcitationError, match=r"position/north: the learned law .* not stable on the inner "
-                                                          r"loop identified from the data .*spectral radius 1\.0"):
-        training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
-    (law,) = seen
+    law = training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
     assert law.converged and law.formulation == commanded.FORMULATION
+    assert law.diagnostics["instruments"]["kind"] == "exogenous"
+    assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
     K, K_inner = law.linear_gains()
     wn, zeta = 11.0, 0.6  # SIH's inner loop as measured (PX4_MEASURED.md), drag 1 /s
     A = np.array([[0, 1, 0, 0], [0, -1.0, 1, 0], [0, 0, 0, 1], [0, 0, -wn**2, -2 * zeta * wn]], float)
@@ -57,4 +45,11 @@ def test_px4_long_log_converges_with_exogenous_instruments_but_its_law_is_refuse
         P = quadratic_matrix(PolynomialBasis.from_exponents(law.critic_exponents), law.critic_weights)[np.ix_(err, err)]
         assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > 0.0
         gain = np.array([k_p, k_v, K_inner[axis, 2 * axis], K_inner[axis, 2 * axis + 1]])
-        assert np.linalg.eigvals(A - np.outer([0, 0, 0, wn**2], gain)).real.max() < 0.0  # stable without the dead time
+        assert np.linalg.eigvals(A - np.outer([0, 0, 0, wn**2], gain)).real.max() < 0.0
+    pieces = commanded_data.commanded_pieces(data[0], 0.0, loops.DEFAULTS["position"].kinematic_hz)
+    gain_fit = loops.estimate_thrust_gain([(c.piece.t_s, c.piece.v_ned_m_s(), c.piece.thrust_axis) for c in pieces])
+    delay = law.diagnostics["dead_time_s"]
+    north = commanded_data.inner_models(pieces, gain_fit, delay)[0]
+    h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms; the dead time is 8.5 of them: 9 as in train
+    shifted_gains = (10.13, 9.23, 0.83, -0.022)  # north, learned with the input shifted by the dead time
+    assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
