@@ -21,3 +21,17 @@ def px4_sitl_dir() -> Path:
     if not (PX4_SITL_DIR / "collect.mcap").is_file():
         pytest.skip(f"PX4 SITL logs not found at {PX4_SITL_DIR} (a clone without ../shared)")
     return PX4_SITL_DIR
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """With pytest-xdist ``--dist loadgroup``: the tests of a module with module- or session-scoped
+    fixtures (a flight, a collect, the demo) stay on one worker, so each such fixture is built once;
+    every other test is handed out on its own."""
+    shared: dict[str, bool] = {}
+    for item in items:
+        path = str(item.path)
+        if path not in shared:
+            source = item.path.read_text() if item.path.suffix == ".py" else ""
+            shared[path] = 'scope="module"' in source or 'scope="session"' in source
+        if shared[path]:
+            item.add_marker(pytest.mark.xdist_group(item.path.stem))

@@ -51,7 +51,8 @@ def test_link_statistics_are_logged_through_the_flight(collected):
     assert len(link) >= DURATION_S / 2  # about once a second, and a last one when the flight ends
     assert link["lost"][-1] == 0 and link["bad_frames"][-1] == 0
     assert link["received"][-1] > len(attitude) and link["logged"][-1] >= len(attitude)
-    assert np.all(np.diff(link["received"]) > 0)
+    received = link["received"]  # grows through the flight; the last record may follow a periodic one at once
+    assert np.all(np.diff(received[:-1]) > 0) and received[-1] >= received[-2]
 
 
 def test_setpoints_at_the_requested_rate_on_the_vehicle_clock(collected):

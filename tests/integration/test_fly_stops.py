@@ -149,7 +149,9 @@ def test_progress_reports_the_time_into_prestream_and_engage(refused):
     _, _, progress, _ = refused
     prestream = [p.elapsed_s for p in progress if p.phase == "prestream"]
     assert 0.5 < max(prestream) <= 1.05 and prestream == sorted(prestream)  # 1 s of prestream, vehicle time
-    assert any(p.elapsed_s > 0 for p in progress if p.phase == "engage")
+    engage = [p.elapsed_s for p in progress if p.phase == "engage"]
+    # reported (if the ACKs take long enough to be) on the engage phase's own clock, not the flight's (> 1 s)
+    assert all(0 <= e < 1.0 for e in engage) and engage == sorted(engage)
 
 
 @pytest.mark.parametrize("command", [["collect"], ["fly", "--policy", "pd"]])

@@ -44,10 +44,13 @@ def test_ten_thousand_random_bad_and_truncated_datagrams_do_not_stop_it():
                 f = rng.choice(good)
                 data = f[: rng.randint(1, len(f) - 1)]  # truncated
             garbage.append(data)
+        rx0 = stub.stats()["rx_datagrams"]
         for k, data in enumerate(garbage):
             client.send_bytes(data)
-            if k % 200 == 199:
-                time.sleep(0.002)  # let the stub drain its socket
+            if k % 200 == 199:  # let the stub drain its socket (a loaded machine would drop the rest)
+                deadline = time.monotonic() + 2.0
+                while stub.stats()["rx_datagrams"] < rx0 + k + 1 and time.monotonic() < deadline:
+                    time.sleep(0.002)
         mark = client.mark()
         ack = client.command(512, 148, timeout=3.0)  # still answering
         assert ack.result == 0
