@@ -90,7 +90,7 @@ def train_laws(
             continue
         _summary(rep, say)
         if params is not None:
-            rep.comparison = _compare(rep, params, settings[loop], say)
+            rep.comparison = _compare(rep, params, settings[loop], say, data, compare_stub)
     report.wall_s = time.monotonic() - t0
     laws = ControlLaws(
         position=_law(report, "position"), attitude=_law(report, "attitude"),
@@ -335,14 +335,16 @@ def _summary(rep: LoopReport, say) -> None:
         say(f"    {name:>13} " + " ".join(f"{v:9.4f}" for v in row))
 
 
-def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say) -> dict:
+def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say, data: list | None = None,
+             source: Any = None) -> dict:
     from ddpi_mav.quad.model import compare
 
     if rep.law.formulation != "realised":
-        note = ("no model-based yardstick for the commanded formulation from the stub's parameters yet (its inner "
-                "loop is not modelled there; docs/autopilot_loop.md section 3)")
-        say(f"{rep.loop} loop: {note}")
-        return {"note": note}
+        return _compare_commanded(rep, source if source is True or isinstance(source, str) else params, settings, say,
+                                  data or [])
+    if rep.loop == "position" and getattr(params, "profile", None) == "px4":
+        say("position loop: realised formulation (the input is the realised acceleration, the plant a double integrator "
+            "with drag): compared with that model; the lagged-plant yardstick is for the commanded formulation")
     result = compare(rep.loop, rep.law.feedback_gain(), params, settings)
     say(f"{rep.loop} loop: learned vs model-based (discounted ARE of the stub's true parameters) feedback gains, "
         f"relative error {result['relative_error']:.2e}; lambda {settings.discount:g} vs the stability bound "
@@ -350,6 +352,23 @@ def _compare(rep: LoopReport, params: Any, settings: loops.LoopSettings, say) ->
     for name, a, b in zip(rep.law.input_names, result["K_learned"], result["K_model"]):
         say(f"    {name:>13} learned " + " ".join(f"{v:9.4f}" for v in a))
         say(f"    {'':>13} model   " + " ".join(f"{v:9.4f}" for v in b))
+    rep.law = dataclasses.replace(rep.law, diagnostics={**rep.law.diagnostics, "model_comparison": result})
+    return result
+
+
+def _compare_commanded(rep: LoopReport, stub: Any, settings: loops.LoopSettings, say, data: list) -> dict:
+    """The commanded formulation's yardstick (:mod:`ddpi_mav.quad.yardstick`; ``stub``: True, a stub TOML path or
+    vehicle parameters); a one-line note where there is none."""
+    from ddpi_mav.quad.yardstick import compare_commanded, load_stub_model
+
+    try:
+        result, lines = compare_commanded(rep.law, load_stub_model(stub), settings, data)
+    except DdpiError as error:
+        note = f"no model-based yardstick: {error}"
+        say(f"{rep.loop} loop: {note}")
+        return {"note": note}
+    for line in lines:
+        say(line)
     rep.law = dataclasses.replace(rep.law, diagnostics={**rep.law.diagnostics, "model_comparison": result})
     return result
 

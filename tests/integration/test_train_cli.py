@@ -53,9 +53,13 @@ def test_both_loops_from_a_torque_log_with_the_model_yardstick(logs, tmp_path):
 
 
 def test_a_log_without_torque_trains_position_and_names_the_missing_thing(logs, tmp_path):
-    res = cli("train", logs["autopilot"], "-o", tmp_path / "l.json")
+    px4 = tmp_path / "px4.toml"
+    px4.write_text('profile = "px4"\n')
+    res = cli("train", logs["autopilot"], "-o", tmp_path / "l.json", "--compare-stub", px4)
     assert res.returncode == 0, res.stderr
     assert "attitude loop: no torque data" in res.stderr
+    # the ideal stub's inner loop is fast: the realised formulation, whose yardstick is the double integrator
+    assert "the lagged-plant yardstick is for the commanded formulation" in res.stdout
     laws = ControlLaws.load(tmp_path / "l.json")
     assert laws.attitude is None and laws.position.converged
     only = cli("train", logs["autopilot"], "-o", tmp_path / "a.json", "--loop", "attitude")

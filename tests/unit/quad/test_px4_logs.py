@@ -10,6 +10,7 @@ import numpy as np
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
 from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
+from sitl_stub.params import VehicleParams
 
 
 def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(px4_sitl_dir):
@@ -53,3 +54,15 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms; the dead time is 8.5 of them: 9 as in train
     shifted_gains = (10.13, 9.23, 0.83, -0.022)  # north, learned with the input shifted by the dead time
     assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
+    # the model-based yardstick (the stub's px4 profile): printed as train --compare-stub prints it
+    lines = []
+    rep = training.LoopReport("position", law)
+    result = training._compare(rep, VehicleParams.for_profile("px4"), loops.DEFAULTS["position"], lines.append, data)
+    assert any("wn" in line and "zeta" in line and "dead time" in line for line in lines)
+    for axis in ("north", "east"):  # measured 0.041 / 0.023 (docs/autopilot_loop.md section 3)
+        assert result["axes"][axis]["relative_error"] < 0.05
+        assert result["axes"][axis]["high_order"]["spectral_radius"] < 1.0
+    assert rep.law.diagnostics["model_comparison"] is result
+    lines.clear()  # the ideal stub has no inner-loop model: one line, the law kept
+    assert "note" in training._compare(rep, VehicleParams(), loops.DEFAULTS["position"], lines.append, data)
+    assert len(lines) == 1 and "no model-based yardstick" in lines[0] and "px4" in lines[0]
