@@ -98,6 +98,80 @@ def both_routes(vehicle: VehicleParams, overrides: Mapping[str, float] | None = 
     return out
 
 
+def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0, amp: float = 0.02, seed: int = 0):
+    """``(t, X, U)`` of one horizontal axis on the higher-order linear plant (the lifted attitude loop, its dead
+    time, drag), noise-free, under collect's PD behaviour policy (4, 4) with 20 sines of ``amp`` m/s^2 on the
+    spiral's circle (2 m, 0.5 rad/s); sampled and commanded every tick (4 ms)."""
+    from ddpi_mav.quad import commanded
+    from ddpi_mav.quad.cascade import GRAVITY_M_S2 as g
+
+    h, w = loop.h_s, 0.5
+    om = np.random.default_rng(seed).uniform(0.5, 10.0, 20)
+    n = int(round(seconds / h))
+    t = np.arange(n) * h
+    pv = np.array([0.0, 1.0])  # start on the reference's velocity (2 m x 0.5 rad/s), 0 m off
+    z = np.zeros(loop.A.shape[0])
+    X, U = np.zeros((n, commanded.WIDTH)), np.zeros((n, 3))
+    for k in range(n):
+        p_d, v_d, a_d = 2 * np.sin(w * t[k]), 2 * w * np.cos(w * t[k]), -2 * w * w * np.sin(w * t[k])
+        a, adot = g * loop.C @ z, g * loop.D @ z
+        X[k, [0, 1, 6, 7, 12, 13]] = [pv[0] - p_d, pv[1] - v_d, a, adot, v_d, a_d]
+        U[k, 0] = -4.0 * (pv[0] - p_d) - 4.0 * (pv[1] - v_d) + amp * np.sin(om * t[k]).sum()
+        pv = pv + h * np.array([pv[1] + 0.5 * h * (a - drag * pv[1]), a - drag * pv[1]])
+        z = loop.A @ z + loop.B * (U[k, 0] / g)
+    return t, X, U
+
+
+def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: float = 0.02) -> dict[str, Any]:
+    """What policy iteration (least squares, no noise) learns on :func:`exact_flight` (the east axis's loop),
+    against the yardstick's K* of both projections."""
+    from ddpi_mav.learn import Trajectory
+    from ddpi_mav.quad import commanded_fit, loops, yardstick
+
+    drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
+    loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
+    t, X, U = exact_flight(loop, drag, seconds, amp)
+    settings = loops.settings_with(loops.DEFAULTS["position"], estimator="ols")
+    law = commanded_fit.fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0,
+                                 lambda m: None)
+    K, K_rest = law.linear_gains()
+    learned = np.array([K[0, 0], K[0, 1], K_rest[0, 0], K_rest[0, 1]])
+    w = inner_loop.fit_lines_rad_s()
+    G = loop.response(w)
+    out = {"learned": learned, "iterations": law.iterations, "converged": law.converged}
+    for name, dead in (("free", False), ("dead", True)):
+        f = inner_loop.fit_second_order(w, G, dead)
+        k = np.array(yardstick.axis_optimum(f.wn_rad_s, f.zeta, drag, settings, 0, None)["K"])
+        out[name] = (k, float(np.linalg.norm(learned - k) / np.linalg.norm(k)))
+    return out
+
+
+def best_high_order_feedback(vehicle: VehicleParams) -> dict[str, Any]:
+    """The [K_p, K_v, K_a, K_adot] of least discounted cost on the higher-order loop (east axis, its dead time) for
+    initial errors e_p = 1 m and e_v = 1 m/s (sum of the two costs; the answer depends on that choice: it is an
+    output-feedback problem, not an ARE), against K* of the delay-free projection."""
+    from scipy.optimize import minimize
+
+    from ddpi_mav.quad import loops, yardstick
+
+    settings = loops.DEFAULTS["position"]
+    drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
+    loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
+    Q = np.diag([*settings.Q_e[:2], *settings.q_inner])
+
+    def cost(K: np.ndarray) -> float:
+        M, S, F = yardstick.closed_loop_high_order(loop, drag, K)
+        starts = np.eye(M.shape[0])[:2]
+        return sum(yardstick.discounted_cost(M, S, F, Q, 1.0, settings.discount, loop.h_s, x0) for x0 in starts)
+
+    w = inner_loop.fit_lines_rad_s()
+    free = inner_loop.fit_second_order(w, loop.response(w), with_dead_time=False)
+    k_star = np.array(yardstick.axis_optimum(free.wn_rad_s, free.zeta, drag, settings, 1, None)["K"])
+    best = minimize(cost, k_star, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
+    return {"K_best": best.x, "cost_best": float(best.fun), "K_star": k_star, "cost_K_star": cost(k_star),
+            "distance": float(np.linalg.norm(best.x - k_star) / np.linalg.norm(k_star))}
+
+
 def main(argv: list[str]) -> int:
     vehicle = VehicleParams.from_toml(argv[0]) if argv else VehicleParams.for_profile("px4")
     for axis, r in both_routes(vehicle).items():
@@ -107,6 +181,15 @@ def main(argv: list[str]) -> int:
             f, z = r[f"fit_{route}"], r[f"free_{route}"]
             print(f"  route {route}: wn {f.wn_rad_s:.3f} rad/s, zeta {f.zeta:.4f}, dead time {f.dead_time_s * 1000:.2f} ms "
                   f"(misfit {f.residual:.3f}); delay-free: wn {z.wn_rad_s:.3f}, zeta {z.zeta:.4f} (misfit {z.residual:.3f})")
+    b = best_high_order_feedback(vehicle)
+    print(f"best 4-state feedback on the higher-order loop (initial e_p = 1 m and e_v = 1 m/s): "
+          f"K {np.round(b['K_best'], 4).tolist()}, cost {b['cost_best']:.2f}; K* {np.round(b['K_star'], 4).tolist()} costs "
+          f"{b['cost_K_star']:.2f} ({b['cost_K_star'] / b['cost_best'] - 1:+.2%}) and is {b['distance']:.1%} away")
+    for seconds, amp in ((60.0, 0.02), (120.0, 0.35)):
+        r = learner_on_exact_data(vehicle, seconds, amp)
+        print(f"policy iteration on noise-free data of the higher-order loop ({seconds:.0f} s, 20 sines of {amp} m/s^2): "
+              f"K {np.round(r['learned'], 4).tolist()} ({r['iterations']} iterations); relative error vs K* "
+              f"(delay-free projection) {r['free'][1]:.2e}, vs K* (dead-time projection) {r['dead'][1]:.2e}")
     return 0
 
 

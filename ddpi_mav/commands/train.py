@@ -120,7 +120,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--attitude-structure", choices=("per-axis", "joint"), default=None,
                    help="learn roll/pitch/yaw separately (default) or as one 12-state problem (the seed)")
     parser.add_argument("--compare-stub", nargs="?", const=True, default=None, metavar="STUB.toml",
-                        help="compare the learned feedback gains with the discounted-ARE gains of the stub's true model")
+                        help="compare the learned feedback gains with the discounted-ARE gains of the stub's true model "
+                        "(autopilot-path logs: the px4 profile's inner loop projected onto 2 states, "
+                        "docs/autopilot_loop.md section 3)")
     parser.add_argument("--allow-truncated", action="store_true", help="train on the recovered part of truncated logs")
     parser.add_argument("--keep-unconverged", action="store_true",
                         help="write a loop whose policy iteration did not converge (marked converged: false)")
