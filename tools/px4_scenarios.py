@@ -143,21 +143,31 @@ def position_target_flight(profile: str, duration_s: float = 30.0, with_accel: b
 
 def pd_flight(profile: str, kp: float = 4.0, kd: float = 4.0, feedforward: bool = False, duration_s: float = 30.0,
               seed: int = 0, settle_s: float = 5.0, **vehicle: Any) -> dict[str, float]:
-    """The companion's PD behaviour policy (``ddpi_mav`` CascadeController, inner autopilot) flown in-process
-    at 100 Hz on the spiral anchored at the hover point, on the published state; hover thrust MPC_THR_HOVER.
-    RMS of |p - p_ref|, tilt RMS (deg), body-rate RMS (rad/s) and the dominant roll frequency above 0.5 Hz."""
-    from ddpi_mav.offboard.control import CascadeController, VehicleState
+    """The companion's PD behaviour policy (hover thrust MPC_THR_HOVER) in :func:`policy_flight`."""
     from ddpi_mav.quad.behaviour import AttitudePD, BehaviourPolicy, PositionPD
+
+    return policy_flight(profile, lambda e: BehaviourPolicy(PositionPD(kp, kd, feedforward), AttitudePD(),
+                                                             e.params["MPC_THR_HOVER"]),
+                         duration_s, seed, settle_s, **vehicle)
+
+
+def policy_flight(profile: str, make_policy: Any, duration_s: float = 30.0, seed: int = 0, settle_s: float = 5.0,
+                  **vehicle: Any) -> dict[str, float]:
+    """A companion policy (``make_policy(engine)``: PD, learned laws; inner autopilot) flown in-process at 100 Hz
+    on the spiral anchored at the hover point, on the published state. RMS of |p - p_ref| on the published
+    position (m) and on the stub's truth (``true_rms_m``), tilt RMS (deg), body-rate RMS (rad/s), RMS roll / pitch
+    error against the attitude set-point (deg) and the dominant roll frequency above 0.5 Hz."""
+    from ddpi_mav.offboard.control import CascadeController, VehicleState
     from ddpi_mav.quad.reference import Spiral
 
     d = Driver(profile, seed, **vehicle)
     d.hover_at()
     e, mav = d.engine, d.mav
-    ctl = CascadeController(BehaviourPolicy(PositionPD(kp, kd, feedforward), AttitudePD(), e.params["MPC_THR_HOVER"]))
+    ctl = CascadeController(make_policy(e))
     ref = Spiral().anchored_at(e.observation().p_ned_m)
-    rows, t0 = [], e.t_s
+    rows, t0, in_force = [], e.t_s, np.zeros(2)  # in_force: roll, pitch of the set-point last sent
     for k in range(int(round(duration_s / STEP_S))):
-        o = e.observation()
+        o, truth = e.observation(), e.truth()
         state = VehicleState(o.t_s, np.asarray(o.p_ned_m), np.asarray(o.v_ned_m_s), np.asarray(o.euler_rad),
                              np.asarray(o.omega_frd_rad_s))
         r = ref(max(0.0, o.t_s - t0))
@@ -168,13 +178,19 @@ def pd_flight(profile: str, kp: float = 4.0, kd: float = 4.0, feedforward: bool 
             e.receive(msg.pack(mav))
             d.offboard()
         if k * STEP_S >= settle_s:
-            rows.append((*(np.asarray(o.p_ned_m) - r.p_ned_m), *o.euler_rad[:2], *o.omega_frd_rad_s))
+            true_ref = ref(max(0.0, truth.t_boot_s - t0)).p_ned_m
+            rows.append((*(np.asarray(o.p_ned_m) - r.p_ned_m), *o.euler_rad[:2], *o.omega_frd_rad_s,
+                         *(np.asarray(truth.p_ned_m) - true_ref), *(np.asarray(o.euler_rad[:2]) - in_force)))
+        in_force = np.asarray(out.euler_d_rad[:2], float)
         d.advance(STEP_S, msg)
     a = np.array(rows)
     tilt = np.arccos(np.clip(np.cos(a[:, 3]) * np.cos(a[:, 4]), -1.0, 1.0))
+    rp = np.degrees(np.sqrt(np.mean(a[:, 11:13] ** 2, axis=0)))
     return {"rms_m": float(np.sqrt(np.mean(np.sum(a[:, :3] ** 2, axis=1)))),
+            "true_rms_m": float(np.sqrt(np.mean(np.sum(a[:, 8:11] ** 2, axis=1)))),
             "tilt_rms_deg": float(np.degrees(np.sqrt(np.mean(tilt**2)))),
             "rate_rms_rad_s": float(np.sqrt(np.mean(np.sum(a[:, 5:8] ** 2, axis=1)))),
+            "roll_error_rms_deg": float(rp[0]), "pitch_error_rms_deg": float(rp[1]),
             "roll_peak_hz": dominant_hz(a[:, 3], 1.0 / STEP_S), "mode": e.autopilot.mode.name}
 
 

@@ -127,8 +127,8 @@ class CascadeController:
         explore = t_explore_s is not None
         e_pos = self.exploration.position_at(t_explore_s) if explore else np.zeros(3)
         observe = getattr(self.policy, "observe", None)
-        if observe is not None:  # a law that feeds back the inner loop's state (autopilot path)
-            observe(state.euler_rad, state.omega_frd_rad_s, self._thrust)
+        if observe is not None:  # a law with a state of its own (inner loop, consistent velocity: autopilot path)
+            observe(state.t_boot_s, state.p_ned_m, state.v_ned_m_s, state.euler_rad, state.omega_frd_rad_s, self._thrust)
         u_cmd = np.asarray(self.policy.position_input(state.x_p(), ref.x_d(), ref.a_ned_m_s2), float) + e_pos
         u_sat = limit_tilt(u_cmd, self.limits)
         q_d, thrust_raw = thrust_attitude_from_accel(u_sat, float(ref.yaw_rad), self.policy.hover_thrust)

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ddpi_mav.errors import ConfigError
 from ddpi_mav.frames import wrap_pi
 from ddpi_mav.quad import commanded
+from ddpi_mav.quad.kinematic import KinematicVelocity
 from ddpi_mav.quad.cascade import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
@@ -217,22 +218,32 @@ class LearnedPolicy:
         position = laws.position
         self.hover_thrust = float(position.hover_thrust) if position is not None and position.hover_thrust else \
             self.fallback.hover_thrust
+        self.velocity_filter = _velocity_filter(position)
+        self._inner_inputs = (np.zeros(3), np.zeros(3), self.hover_thrust)
+        self._velocity: FloatArray | None = None
 
-    def observe(self, euler_rad: FloatArray, omega_frd_rad_s: FloatArray, thrust: float) -> None:
-        """The measured attitude (rad), body rates (rad/s) and the thrust in force (normalised), before a step.
+    def observe(self, t_boot_s: float, p_ned_m: FloatArray, v_ned_m_s: FloatArray, euler_rad: FloatArray,
+                omega_frd_rad_s: FloatArray, thrust: float) -> None:
+        """The measured state (s, m, m/s, rad, rad/s) and the thrust in force (normalised), before a step.
 
         A commanded-formulation position law (autopilot path) feeds back the realised acceleration and
-        its rate built from them (:func:`ddpi_mav.quad.commanded.inner_state`); others ignore it.
+        its rate built from them (:func:`ddpi_mav.quad.commanded.inner_state`) and acts on the velocity
+        made consistent with the position as in its training (:mod:`ddpi_mav.quad.kinematic`, the
+        law's ``kinematic_hz``); other laws use the velocity as measured.
         """
         self._inner_inputs = (np.asarray(euler_rad, float), np.asarray(omega_frd_rad_s, float), float(thrust))
+        if self.velocity_filter is not None:
+            self._velocity = self.velocity_filter.step(float(t_boot_s), p_ned_m, v_ned_m_s)
 
     def position_input(self, x_p, x_pd, a_d_ned_m_s2):
         law = self.laws.position
         if law is None:
             return self.fallback.position_input(x_p, x_pd, a_d_ned_m_s2)
-        x_p, x_pd = np.asarray(x_p, float), np.asarray(x_pd, float)
+        x_p, x_pd = np.array(x_p, float), np.asarray(x_pd, float)
         if law.formulation == commanded.FORMULATION:
-            euler, omega, thrust = getattr(self, "_inner_inputs", (np.zeros(3), np.zeros(3), self.hover_thrust))
+            if self._velocity is not None:
+                x_p[1::2] = self._velocity
+            euler, omega, thrust = self._inner_inputs
             k = law.accel_per_thrust_m_s2 or GRAVITY_M_S2 / self.hover_thrust
             inner = commanded.inner_state(thrust, euler, omega, k)
             return np.asarray(law.act(commanded.augmented(x_p, x_pd, a_d_ned_m_s2, inner)), float)
@@ -255,3 +266,11 @@ class LearnedPolicy:
                     "logs": [dict(entry) for entry in law.logs]}
         return {"kind": "learned", "hover_thrust": self.hover_thrust, "position": law_info(self.laws.position),
                 "attitude": law_info(self.laws.attitude), "fallback": self.fallback.describe()}
+
+
+def _velocity_filter(law) -> KinematicVelocity | None:
+    """The flight's consistent-velocity filter for a commanded-formulation position law trained with one."""
+    if law is None or law.formulation != commanded.FORMULATION:
+        return None
+    cutoff = float(law.settings.get("kinematic_hz", 0.0) or 0.0)
+    return KinematicVelocity(cutoff) if cutoff > 0 else None

@@ -6,10 +6,27 @@ drag 1 N/(m/s) (1 /s), attitude onset 70-95 ms after the set-point (PX4_MEASURED
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
+import pytest
+
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
+from ddpi_mav.learn.laws import ControlLaws
 from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
+from ddpi_mav.quad.behaviour import LearnedPolicy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "tools"))
+import px4_scenarios  # noqa: E402  (the stub's engine in-process, as tools/px4_calibrate.py flies it)
+
+
+@pytest.fixture(scope="module")
+def long_log_law(px4_sitl_dir):
+    """collect_long.mcap's data and the position law train's defaults learn from it."""
+    data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_long.mcap"))]
+    return data, training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
 
 
 def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(px4_sitl_dir):
@@ -24,14 +41,13 @@ def test_px4_log_gives_thrust_gain_drag_dead_time_and_the_commanded_formulation(
     assert lag > commanded.INNER_LAG_LIMIT_S and at_lag < at_zero  # PX4's attitude loop is part of the plant
 
 
-def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_settings(px4_sitl_dir):
+def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_settings(long_log_law):
     """collect_long.mcap (120 s, exploration 0.35 m/s^2 per sine), default settings: exogenous-instrument IV (the
     default on the commanded formulation) converges to a value positive definite on the error block, where least
     squares and lagged-window IV left the stabilising solution, and the law is stable on the inner loop identified
     from the data with its dead time; the gains learned with the input shifted by the dead time (the earlier
     default, a limit cycle on the stub's PX4 profile, docs/autopilot_loop.md section 5) are not."""
-    data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_long.mcap"))]
-    law = training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
+    data, law = long_log_law
     assert law.converged and law.formulation == commanded.FORMULATION
     assert law.diagnostics["instruments"]["kind"] == "exogenous"
     assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
@@ -53,3 +69,17 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms; the dead time is 8.5 of them: 9 as in train
     shifted_gains = (10.13, 9.23, 0.83, -0.022)  # north, learned with the input shifted by the dead time
     assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
+
+
+def test_the_real_px4_law_flown_on_the_px4_profile_beats_the_pd_by_4x_on_the_consistent_velocity(long_log_law):
+    """collect_long's law flown in-process on the stub's PX4 profile (EKF2-like estimate errors), 15 s of the
+    spiral: the law acts on the velocity made consistent with the position as in its training
+    (ddpi_mav.quad.kinematic); on EKF2's raw velocity it held 0.49 m (docs/autopilot_loop.md section 5)."""
+    _, law = long_log_law
+    assert law.settings["kinematic_hz"] > 0
+    laws = ControlLaws(position=law, attitude=None)
+    flown = px4_scenarios.policy_flight("px4", lambda engine: LearnedPolicy(laws), duration_s=15.0)
+    pd = px4_scenarios.pd_flight("px4", duration_s=15.0)
+    assert flown["mode"] == "OFFBOARD" and flown["rms_m"] < pd["rms_m"] / 4.0
+    assert max(flown["roll_error_rms_deg"], flown["pitch_error_rms_deg"]) < 3.0
+    assert flown["true_rms_m"] < pd["true_rms_m"]  # the vehicle itself, not only its estimate
