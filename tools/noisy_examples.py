@@ -40,6 +40,9 @@ CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "iv": ("instrumental variables, 20-interval windows every interval", {"estimator": "iv"}),
 }
 RUNNERS = {"linear": run_linear, "nonlinear": run_nonlinear}
+#: log length per example (s): the nonlinear example's 20 s logs (2,000 samples at 100 Hz) leave IV at
+#: 6e-3..4e-2 of the linearised ARE over seeds 0-2, its 60 s logs within 9e-3 (the linear one: 20,000 at 1 kHz)
+DURATION_S = {"linear": 20.0, "nonlinear": 60.0}
 
 
 def _row(example: str, r: dict[str, Any]) -> dict[str, Any]:
@@ -57,25 +60,28 @@ def _row(example: str, r: dict[str, Any]) -> dict[str, Any]:
 
 def run(examples: tuple[str, ...] = ("linear", "nonlinear"), seeds: tuple[int, ...] = (0, 1, 2),
         candidates: tuple[str, ...] = tuple(CANDIDATES), noise_pos: float = 1e-3, noise_vel: float = 1e-2,
-        noise_in_loop: bool = False, duration_s: float = 20.0) -> dict[str, Any]:
-    """Rows per (example, seed, candidate) and the worst gain error per (example, candidate) over the seeds."""
+        noise_in_loop: bool = False, duration_s: float | None = None) -> dict[str, Any]:
+    """Rows per (example, seed, candidate) and the worst gain error per (example, candidate) over the seeds;
+    ``duration_s`` None: each example's :data:`DURATION_S`."""
+    durations = {ex: DURATION_S[ex] if duration_s is None else duration_s for ex in examples}
     rows = []
     for example in examples:
         for seed in seeds:
             for name in candidates:
-                r = RUNNERS[example](seed=seed, duration_s=duration_s, noise_pos=noise_pos, noise_vel=noise_vel,
+                r = RUNNERS[example](seed=seed, duration_s=durations[example], noise_pos=noise_pos, noise_vel=noise_vel,
                                      noise_in_loop=noise_in_loop, **CANDIDATES[name][1])
                 rows.append({"example": example, "seed": seed, "candidate": name, **_row(example, r)})
     worst = {ex: {c: max(r["gain_error"] for r in rows if r["example"] == ex and r["candidate"] == c)
                   for c in candidates} for ex in examples}
     return {"noise_pos": noise_pos, "noise_vel": noise_vel, "noise_in_loop": noise_in_loop,
-            "duration_s": duration_s, "seeds": list(seeds), "rows": rows, "worst_gain_error": worst}
+            "duration_s": durations, "seeds": list(seeds), "rows": rows, "worst_gain_error": worst}
 
 
 def format_table(result: dict[str, Any]) -> list[str]:
     loop = "also fed back by the behaviour controller" if result["noise_in_loop"] else "on the logged states only"
     lines = [f"noise sigma {result['noise_pos']:g} x RMS(x1), {result['noise_vel']:g} x RMS(x2), {loop}; "
-             f"{result['duration_s']:g} s per log, seeds {result['seeds']}",
+             "log length " + ", ".join(f"{ex} {d:g} s" for ex, d in result["duration_s"].items())
+             + f"; seeds {result['seeds']}",
              f"{'example':<10}{'seed':>4} {'estimator':<11}{'gain err':>9} {'P err':>8} {'P rows':>8} "
              f"{'iter':>4} {'ms/iter':>7} {'tracking':>9}"]
     for r in result["rows"]:
@@ -98,7 +104,7 @@ def main() -> None:
     parser.add_argument("--noise-pos", type=float, default=1e-3)
     parser.add_argument("--noise-vel", type=float, default=1e-2)
     parser.add_argument("--in-loop", action="store_true", help="the behaviour controller sees the noisy states")
-    parser.add_argument("--duration-s", type=float, default=20.0)
+    parser.add_argument("--duration-s", type=float, default=None, help="log length, s (default: linear 20, nonlinear 60)")
     args = parser.parse_args()
     result = run(tuple(args.examples), tuple(args.seeds), tuple(args.candidates), args.noise_pos, args.noise_vel,
                  args.in_loop, args.duration_s)
