@@ -72,14 +72,18 @@ def test_attitude_echo_per_setpoint_carries_its_effect_time(hovering):
     _wait_sim(stub, stub.sim_time_s + 0.5)
     start = client.command(176, 1 | 128, 6, 0)
     assert start.result == 0
+    n_start = len(sent)
     _wait_sim(stub, stub.sim_time_s + 1.0)
     client.stop_stream()
+    n_sent = len(sent) - n_start
     end = client.command(176, 1 | 128, 4, 3)
     assert end.result == 0
     window = client.since(0)[client.index_of(start):client.index_of(end)]
     echoes = [m for m in window if m.get_type() == "ATTITUDE_TARGET"]  # in OFFBOARD: echoes only
     times = [m.time_boot_ms for m in echoes]
-    assert len(echoes) >= 25  # about 40 set-points in 1 s of vehicle time
+    # about 40 set-points in 1 s of vehicle time on an idle machine; a loaded one sends fewer (21 echoes seen at
+    # load 7), and set-points arriving within one 2 ms physics step share an echo
+    assert n_sent >= 5 and len(echoes) >= min(25, n_sent // 2)
     assert all(t % 2 == 0 for t in times) and times == sorted(times) and len(set(times)) == len(times)
     assert {round(m.thrust, 4) for m in echoes} <= set(sent)
     assert all(list(m.q) == [1.0, 0.0, 0.0, 0.0] and m.type_mask == 7 for m in echoes)
