@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from ddpi_mav.errors import ConfigError, DataError
 from ddpi_mav.learn.moments import Trajectory
-from ddpi_mav.quad import commanded, dataset, instruments, loops
+from ddpi_mav.quad import commanded, dataset, instruments, kinematic, loops
 
 FloatArray = NDArray[np.float64]
 
@@ -105,6 +105,35 @@ def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain,
     return out
 
 
+#: columns of ``X`` of the horizontal axes (errors, inner states, reference)
+HORIZONTAL_COLUMNS = [0, 1, 2, 3, 6, 7, 8, 9, 12, 13, 14, 15]
+
+
+def consistent(trajs: list[Trajectory], gain: loops.ThrustGain, observer_rad_s: float, highpass_rad_s: float) -> list[Trajectory]:
+    """The trajectories with the errors made consistent with the realised acceleration (the vertical's: its input)
+    (:func:`ddpi_mav.quad.kinematic.consistent_errors` at ``observer_rad_s``), then their states and inputs
+    high-passed at ``highpass_rad_s`` (zero phase; edge transients dropped); 0 switches either off."""
+    out = []
+    for tr in trajs:
+        X = np.array(tr.X)
+        for ax in commanded.HORIZONTAL:
+            e, r = 2 * ax, 12 + 2 * ax
+            X[:, e], X[:, e + 1] = kinematic.consistent_errors(tr.t, X[:, e], X[:, e + 1], X[:, 6 + e], X[:, r], X[:, r + 1],
+                                                               gain.drag_1_s[0], gain.offset_m_s2[ax], observer_rad_s)
+        u = np.array(tr.u_hold)
+        a_z = np.concatenate([u[:, 2], u[-1:, 2]])  # the vertical's realised input, held: its acceleration
+        X[:, 4], X[:, 5] = kinematic.consistent_errors(tr.t, X[:, 4], X[:, 5], a_z, X[:, 16], X[:, 17], gain.drag_1_s[1], 0.0,
+                                                       observer_rad_s)
+        if highpass_rad_s > 0:  # the horizontal axes (the vertical one keeps its realised input and constant)
+            X[:, HORIZONTAL_COLUMNS] = kinematic.highpass_zero_phase(tr.t, X[:, HORIZONTAL_COLUMNS], highpass_rad_s)
+            u[:, :2] = kinematic.highpass_zero_phase(tr.t[:-1], u[:, :2], highpass_rad_s)
+        keep = np.flatnonzero(kinematic.edge_trim(tr.t, highpass_rad_s))
+        if len(keep) < 3:
+            raise DataError(f"a segment of {tr.duration_s:.1f} s is too short for the {highpass_rad_s:g} rad/s high-pass")
+        out.append(Trajectory(tr.t[keep], X[keep], u[keep[0]:keep[-1]]))
+    return out
+
+
 def inner_lag(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, float, float]:
     """The inner loop's lag (s): the shift of the commanded horizontal acceleration that the realised one
     matches best, with the relative RMS mismatch at that shift and without it
@@ -132,7 +161,7 @@ def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings
     if any(c.exploration is None for c in pieces):
         say("position loop: the log holds no exploration signal: lagged-window instruments")
         return trajs, {"kind": "lagged", "reason": "no exploration logged"}
-    bank = [instruments.regressors(t.t, c.exploration, delay_s) for t, c in zip(trajs, pieces)]
+    bank = [instruments.regressors(t.t, c.exploration[np.searchsorted(c.piece.t_s, t.t)], delay_s) for t, c in zip(trajs, pieces)]
     out, r2 = instruments.with_proxies(trajs, bank, list(range(12)))
     names = [commanded.STATE_NAMES[j] for j in range(12)] + ["u_n", "u_e", "u_d"]
     shown = {n: float(v) for n, v in zip(names, r2) if n[-1] != "d" and not n.startswith(("e_pd", "e_vd", "a_d", "adot_d"))}

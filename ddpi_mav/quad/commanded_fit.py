@@ -10,6 +10,8 @@ reported per axis. Cost: ``Q_e`` on ``[e_p, e_v]``, ``settings.q_inner`` on ``[a
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ddpi_mav.errors import InsufficientExcitationError
@@ -98,7 +100,9 @@ def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.n
 
 def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say) -> ControlLaw:
     """The three axes, combined into one 18-state law (bases side by side)."""
-    parts = [fit_axis(trajs, settings, gains, axis, say) for axis in range(3)]
+    highpassed = settings.highpass_rad_s > 0  # horizontal data without constants: no constant input there
+    parts = [fit_axis(trajs, replace(settings, offsets=settings.offsets and not (highpassed and axis in commanded.HORIZONTAL)),
+                      gains, axis, say) for axis in range(3)]
     law = _combine(parts, AXES, merge=_merge)
     offsets = [p.diagnostics["constant_input_m_s2"] for p in parts]
     say("position loop: learned constant input (offsets: bias, wind, hover-thrust error) "

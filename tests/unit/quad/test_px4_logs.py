@@ -53,3 +53,20 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms; the dead time is 8.5 of them: 9 as in train
     shifted_gains = (10.13, 9.23, 0.83, -0.022)  # north, learned with the input shifted by the dead time
     assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
+
+
+def test_px4_60s_log_trains_with_consistent_errors_and_a_highpass(px4_sitl_dir):
+    """collect_ulog.mcap (60 s, collect's default exploration 0.07 m/s^2 RMS per axis), refused with the default
+    settings, trains once the errors are made consistent with the realised acceleration and the horizontal data are
+    high-passed at 1 rad/s (docs/autopilot_loop.md section 6): converged, the value positive definite and the law stable
+    on the inner loop identified from the data, the gains near the model optimum [9.94, 9.98, 1.12, 0.066]."""
+    data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_ulog.mcap"))]
+    settings = loops.settings_with(loops.DEFAULTS["position"], observer_rad_s=0.2, highpass_rad_s=1.0, kinematic_hz=0.0)
+    law = training.fit_position(data, settings, lambda m: None)
+    assert law.converged and law.formulation == commanded.FORMULATION
+    assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
+    K, K_inner = law.linear_gains()
+    for axis in commanded.HORIZONTAL:
+        gains = np.array([K[axis, 2 * axis], K[axis, 2 * axis + 1], K_inner[axis, 2 * axis], K_inner[axis, 2 * axis + 1]])
+        assert np.all(np.abs(gains[:2] - [9.94, 9.98]) < 1.0) and 0.5 < gains[2] < 2.0 and 0.0 < gains[3] < 0.15
+    assert np.all(np.abs(K[2, 4:6] - [9.9, 10.1]) < 1.0)  # down: the realised input, its errors integrated from it

@@ -1,0 +1,47 @@
+"""Consistent position-loop data (ddpi_mav.quad.kinematic): the observer and the high-pass against exact answers."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lsim
+
+from ddpi_mav.quad import kinematic
+
+H = 0.008
+T = np.arange(0.0, 40.0, H)
+
+
+def _axis(drag=1.0, offset=0.3):
+    """An exact axis: e_v' = a - d (e_v + v_d) + c - a_d with a smooth a and a circle reference (w 0.5 rad/s)."""
+    a = 0.4 * np.sin(2.1 * T) + 0.2 * np.sin(5.3 * T + 1.0)
+    v_d, a_d = 1.5 * np.cos(0.5 * T), -0.75 * np.sin(0.5 * T)
+    drive = a - drag * v_d + offset - a_d
+    sys = (np.array([[0.0, 1.0], [0.0, -drag]]), np.array([[0.0], [1.0]]), np.eye(2), np.zeros((2, 1)))
+    x = lsim(sys, drive, T, X0=[0.1, -0.2], interp=True)[2]
+    return x[:, 0], x[:, 1], a, v_d, a_d
+
+
+def test_observer_integrates_the_acceleration_and_follows_slow_estimate_errors_only():
+    e_p, e_v, a, v_d, a_d = _axis()
+    slow = 0.3 * np.sin(0.05 * T) + 0.2  # an estimator's slow position error (m)
+    fast = 0.05 * np.sign(np.sin(7.0 * T))  # and a fast one: square wave (m)
+    p_hat, v_hat = kinematic.consistent_errors(T, e_p + slow + fast, e_v, a, v_d, a_d, 1.0, 0.3, 1.0)  # poles -1, -1
+    assert np.max(np.abs(np.diff(p_hat) / H - 0.5 * (v_hat[1:] + v_hat[:-1]))) < 1e-9  # p' = v exactly (trapezoid)
+    late = T > 10.0  # after the observer's transient
+    err = p_hat[late] - (e_p + slow)[late]  # the slow error is followed (0.45 m RMS), the fast one not (0.05 m)
+    assert np.sqrt(np.mean(err**2)) < 0.02  # measured 0.015: the lag behind the slow error's rate, k2 / k1 * 0.015 m/s
+    same_p, same_v = kinematic.consistent_errors(T, e_p, e_v, a, v_d, a_d, 1.0, 0.3, 0.0)
+    assert np.array_equal(same_p, e_p) and np.array_equal(same_v, e_v)
+
+
+def test_highpass_commutes_with_the_axis_dynamics_and_removes_constants():
+    e_p, e_v, a, v_d, a_d = _axis(offset=0.0)
+    X = np.stack([e_p, e_v, a, v_d, a_d], axis=1)
+    F = kinematic.highpass_zero_phase(T, X, 1.0)
+    keep = kinematic.edge_trim(T, 1.0)
+    inner = (T > 10.0) & (T < 30.0)  # the padding's transient has decayed (edge_trim keeps it to ~7 %)
+    resid = np.gradient(F[:, 1], H) - (F[:, 2] + 1.0 * (-F[:, 1] - F[:, 3]) - F[:, 4])  # e_v' = a - d v - a_d, filtered
+    assert np.sqrt(np.mean(resid[inner] ** 2)) < 2e-3 * np.sqrt(np.mean(F[inner, 2] ** 2))
+    assert np.sqrt(np.mean(resid[keep] ** 2)) < 0.1 * np.sqrt(np.mean(F[keep, 2] ** 2))
+    assert abs(kinematic.highpass_zero_phase(T, np.full(len(T), 3.0), 1.0)).max() < 1e-6
+    assert keep[0] == keep[-1] == False and keep.sum() > 0.8 * len(T)  # noqa: E712
