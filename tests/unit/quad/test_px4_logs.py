@@ -7,7 +7,8 @@ drag 1 N/(m/s) (1 /s), attitude onset 70-95 ms after the set-point (PX4_MEASURED
 from __future__ import annotations
 
 import numpy as np
-from ddpi_mav.flightlog import read_flight_log
+import pytest
+from ddpi_mav.flightlog import load_training_logs, read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
 from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
 
@@ -55,18 +56,40 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
 
 
-def test_px4_60s_log_trains_with_consistent_errors_and_a_highpass(px4_sitl_dir):
+#: the opt-in treatment of docs/autopilot_loop.md section 6 (errors from the realised acceleration, 1 rad/s high-pass)
+CONSISTENT = loops.settings_with(loops.DEFAULTS["position"], observer_rad_s=0.2, highpass_rad_s=1.0, kinematic_hz=0.0)
+
+
+@pytest.fixture(scope="module")
+def consistent_laws(px4_sitl_dir):
+    """collect_ulog's position law from the MCAP alone and from the ULog + MCAP pair, with :data:`CONSISTENT`."""
+    mcap, ulog = str(px4_sitl_dir / "collect_ulog.mcap"), str(px4_sitl_dir / "collect_ulog.ulg")
+    return {name: training.fit_position([dataset.flight_data(log) for log in load_training_logs(paths, lambda m: None)],
+                                        CONSISTENT, lambda m: None) for name, paths in (("mcap", [mcap]), ("pair", [ulog, mcap]))}
+
+
+def _horizontal(law) -> np.ndarray:
+    K, K_inner = law.linear_gains()
+    return np.array([[K[a, 2 * a], K[a, 2 * a + 1], K_inner[a, 2 * a], K_inner[a, 2 * a + 1]] for a in commanded.HORIZONTAL])
+
+
+def test_px4_60s_log_trains_with_consistent_errors_and_a_highpass(consistent_laws):
     """collect_ulog.mcap (60 s, collect's default exploration 0.07 m/s^2 RMS per axis), refused with the default
     settings, trains once the errors are made consistent with the realised acceleration and the horizontal data are
-    high-passed at 1 rad/s (docs/autopilot_loop.md section 6): converged, the value positive definite and the law stable
-    on the inner loop identified from the data, the gains near the model optimum [9.94, 9.98, 1.12, 0.066]."""
-    data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_ulog.mcap"))]
-    settings = loops.settings_with(loops.DEFAULTS["position"], observer_rad_s=0.2, highpass_rad_s=1.0, kinematic_hz=0.0)
-    law = training.fit_position(data, settings, lambda m: None)
+    high-passed at 1 rad/s: converged, the value positive definite and the law stable on the inner loop identified
+    from the data, the gains near the model optimum [9.94, 9.98, 1.12, 0.066]."""
+    law = consistent_laws["mcap"]
     assert law.converged and law.formulation == commanded.FORMULATION
     assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
-    K, K_inner = law.linear_gains()
-    for axis in commanded.HORIZONTAL:
-        gains = np.array([K[axis, 2 * axis], K[axis, 2 * axis + 1], K_inner[axis, 2 * axis], K_inner[axis, 2 * axis + 1]])
+    for gains in _horizontal(law):
         assert np.all(np.abs(gains[:2] - [9.94, 9.98]) < 1.0) and 0.5 < gains[2] < 2.0 and 0.0 < gains[3] < 0.15
-    assert np.all(np.abs(K[2, 4:6] - [9.9, 10.1]) < 1.0)  # down: the realised input, its errors integrated from it
+    assert np.all(np.abs(law.feedback_gain()[2, 4:6] - [9.9, 10.1]) < 1.0)  # down: errors integrated from its input
+
+
+def test_px4_ulog_and_mcap_pair_trains_as_the_mcap_alone(consistent_laws):
+    """Issue 12: the ULog paired with the MCAP of the same flight gives a converged, stable law within 2 % (norm of the
+    horizontal gains) of the MCAP's (measured 0.75 %)."""
+    pair, alone = consistent_laws["pair"], consistent_laws["mcap"]
+    assert pair.converged and max(pair.diagnostics["closed_loop_radius"].values()) < 1.0
+    a, b = _horizontal(pair), _horizontal(alone)
+    assert np.linalg.norm(a - b) < 0.02 * np.linalg.norm(b)
