@@ -161,7 +161,9 @@ def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings
     if any(c.exploration is None for c in pieces):
         say("position loop: the log holds no exploration signal: lagged-window instruments")
         return trajs, {"kind": "lagged", "reason": "no exploration logged"}
-    bank = [instruments.regressors(t.t, c.exploration[np.searchsorted(c.piece.t_s, t.t)], delay_s) for t, c in zip(trajs, pieces)]
+    taus = instruments.taus_for(settings.highpass_rad_s)
+    bank = [instruments.regressors(t.t, c.exploration[np.searchsorted(c.piece.t_s, t.t)], delay_s, taus)
+            for t, c in zip(trajs, pieces)]
     out, r2 = instruments.with_proxies(trajs, bank, list(range(12)))
     names = [commanded.STATE_NAMES[j] for j in range(12)] + ["u_n", "u_e", "u_d"]
     shown = {n: float(v) for n, v in zip(names, r2) if n[-1] != "d" and not n.startswith(("e_pd", "e_vd", "a_d", "adot_d"))}

@@ -57,12 +57,19 @@ def lowpass_bank(t: FloatArray, signals: FloatArray, taus_s: tuple[float, ...] =
     return np.hstack(cols)
 
 
-def regressors(t: FloatArray, exploration: FloatArray, delay_s: float) -> FloatArray:
-    """First-stage regressors on one segment: a constant and the filter bank of the exploration (N, e) and of
-    the exploration delayed by ``delay_s`` (held)."""
+def taus_for(highpass_rad_s: float) -> tuple[float, ...]:
+    """The bank's time constants for data high-passed at ``highpass_rad_s`` (0: all of :data:`TAUS_S`): those below
+    ``0.5 / highpass_rad_s`` (slower filters mostly fit the removed band; on the PX4 logs at 1 rad/s the bank
+    0.03-0.2 s trained all three, 0.03-0.5 s lost collect.mcap's east axis, docs/autopilot_loop.md section 6)."""
+    return TAUS_S if highpass_rad_s <= 0 else tuple(tau for tau in TAUS_S if tau < 0.5 / highpass_rad_s)
+
+
+def regressors(t: FloatArray, exploration: FloatArray, delay_s: float, taus_s: tuple[float, ...] = TAUS_S) -> FloatArray:
+    """First-stage regressors on one segment: a constant and the filter bank (time constants ``taus_s``) of the
+    exploration (N, e) and of the exploration delayed by ``delay_s`` (held)."""
     delayed = held(t + delay_s, exploration, t) if delay_s > 0 else exploration
     signals = np.hstack([exploration, delayed])
-    return np.hstack([np.ones((len(t), 1)), lowpass_bank(t, signals)])
+    return np.hstack([np.ones((len(t), 1)), lowpass_bank(t, signals, taus_s)])
 
 
 def with_proxies(trajs: list[Trajectory], bank: list[FloatArray], columns: list[int]) -> tuple[list[Trajectory], FloatArray]:
