@@ -115,12 +115,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "input (double integrator); auto (default) by the measured inner-loop lag (docs/autopilot_loop.md)")
     g.add_argument("--kinematic-hz", type=_non_negative, default=None, metavar="F",
                    help="autopilot path: make the velocity consistent with the position below F Hz (default 0.5; 0 = off)")
+    g.add_argument("--consistent-data", choices=("auto", "on", "off"), default=None,
+                   help="commanded formulation: make the data consistent (errors integrated from the realised acceleration, "
+                        "horizontal data high-passed); auto (default): when the exploration is smaller than the estimates' "
+                        "inconsistency (docs/autopilot_loop.md section 6)")
     g.add_argument("--observer-rad-s", type=_non_negative, default=None, metavar="W",
-                   help="commanded formulation: horizontal errors integrated from the realised acceleration, following the "
-                        "estimates below W rad/s (default 0 = off; docs/autopilot_loop.md section 6)")
+                   help="consistent data: follow the estimates below W rad/s (default 0.2)")
     g.add_argument("--highpass-rad-s", type=_non_negative, default=None, metavar="W",
-                   help="commanded formulation: zero-phase high-pass of states and inputs at W rad/s (default 0 = off; "
-                        "no constant input is then learned)")
+                   help="consistent data: zero-phase high-pass of the horizontal data at W rad/s (default 1; 0 = off; no "
+                        "constant input is then learned on north and east)")
     g.add_argument("--seed-settings", action="store_true",
                    help="start from the seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop)")
     g.add_argument("--attitude-structure", choices=("per-axis", "joint"), default=None,
@@ -145,7 +148,8 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
                                         smooth_hz=pick(args.smooth_hz), estimator=args.estimator, stride_s=args.stride_s,
                                         iv_lag_s=args.iv_lag_s, kinematic_hz=args.kinematic_hz,
-                                        observer_rad_s=args.observer_rad_s, highpass_rad_s=args.highpass_rad_s,
+                                        consistent_data=args.consistent_data, observer_rad_s=args.observer_rad_s,
+                                        highpass_rad_s=args.highpass_rad_s,
                                         instruments=args.instruments,
                                         position_input=args.position_input,
                                         per_axis=per_axis if loop == "attitude" else None,

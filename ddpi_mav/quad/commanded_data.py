@@ -105,6 +105,23 @@ def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain,
     return out
 
 
+def wants_consistent(pieces: list[CommandedPiece], gain: loops.ThrustGain, mode: str) -> tuple[bool, str]:
+    """Whether to make the data consistent (:func:`consistent`) and why. ``mode`` "on", "off" or "auto": when the
+    logged exploration (RMS per horizontal axis) is smaller than the estimates' inconsistency (the thrust-gain fit's
+    residual): PX4 logs, 0.068 m/s^2 against 0.32-0.34 for the 60 s ones, 1.14 against 0.34 for collect_long."""
+    if mode not in ("auto", "on", "off"):
+        raise ConfigError(f"consistent_data must be 'auto', 'on' or 'off', got {mode!r}")
+    if mode != "auto":
+        return mode == "on", f"consistent data {mode}"
+    if any(c.exploration is None for c in pieces):
+        return False, "consistent data off: no exploration logged"
+    ex = np.concatenate([c.exploration[:, :2] for c in pieces])
+    rms = float(np.sqrt(np.mean(ex**2)))
+    use = rms < gain.residual_rms_m_s2
+    return use, (f"exploration {rms:.3f} m/s^2 RMS per horizontal axis {'<' if use else '>='} the estimates' inconsistency "
+                 f"{gain.residual_rms_m_s2:.3f} m/s^2 (thrust-gain fit residual): consistent data {'on' if use else 'off'}")
+
+
 #: columns of ``X`` of the horizontal axes (errors, inner states, reference)
 HORIZONTAL_COLUMNS = [0, 1, 2, 3, 6, 7, 8, 9, 12, 13, 14, 15]
 
@@ -161,7 +178,7 @@ def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings
     if any(c.exploration is None for c in pieces):
         say("position loop: the log holds no exploration signal: lagged-window instruments")
         return trajs, {"kind": "lagged", "reason": "no exploration logged"}
-    taus = instruments.taus_for(settings.highpass_rad_s)
+    taus = instruments.taus_for(settings.highpass_rad_s if settings.consistent_data == "on" else 0.0)
     bank = [instruments.regressors(t.t, c.exploration[np.searchsorted(c.piece.t_s, t.t)], delay_s, taus)
             for t, c in zip(trajs, pieces)]
     out, r2 = instruments.with_proxies(trajs, bank, list(range(12)))

@@ -100,7 +100,7 @@ def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.n
 
 def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say) -> ControlLaw:
     """The three axes, combined into one 18-state law (bases side by side)."""
-    highpassed = settings.highpass_rad_s > 0  # horizontal data without constants: no constant input there
+    highpassed = settings.consistent_data == "on" and settings.highpass_rad_s > 0  # horizontal data without constants: no constant input there
     parts = [fit_axis(trajs, replace(settings, offsets=settings.offsets and not (highpassed and axis in commanded.HORIZONTAL)),
                       gains, axis, say) for axis in range(3)]
     law = _combine(parts, AXES, merge=_merge)

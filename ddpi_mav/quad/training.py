@@ -128,6 +128,9 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         pieces = [c.piece for c in cpieces]
         if not autopilot:  # the realised formulation with the measured velocity, as on the torque path
             pieces = [p for d in data for p in dataset.position_pieces(d, settings.smooth_hz)]
+        else:
+            settings, cpieces, gain = _consistency(data, settings, cpieces, gain, say)
+            pieces = [c.piece for c in cpieces]
     say(f"position loop: thrust gain {gain.accel_per_thrust_m_s2:.5f} m/s^2 per unit thrust (hover thrust "
         f"{gain.hover_thrust:.5f}), linear drag {gain.drag_1_s[0]:.3f} / {gain.drag_1_s[1]:.3f} 1/s (horizontal / "
         f"vertical), offset {', '.join(f'{c:+.3f}' for c in gain.offset_m_s2)} m/s^2 NED; residual "
@@ -143,7 +146,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         settings = settings.resolved(commanded=True)
         shift = delay if settings.shift_dead_time else 0.0  # unshifted: the inner-state model absorbs the dead time
         trajs = commanded_data.commanded_trajectories(cpieces, gain, shift)
-        if settings.observer_rad_s > 0 or settings.highpass_rad_s > 0:
+        if settings.consistent_data == "on":
             trajs = commanded_data.consistent(trajs, gain, settings.observer_rad_s, settings.highpass_rad_s)
             say(f"position loop: horizontal errors consistent with the realised acceleration above {settings.observer_rad_s:g} "
                 f"rad/s, states and inputs high-passed at {settings.highpass_rad_s:g} rad/s"
@@ -161,6 +164,19 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
     diag = {**law.diagnostics, "thrust_gain": gain.describe(), "inner_lag_s": lag}
     return _replace(law, hover_thrust=gain.hover_thrust, accel_per_thrust_m_s2=gain.accel_per_thrust_m_s2,
                     diagnostics=diag, logs=tuple(_log_refs(data)))
+
+
+def _consistency(data, settings: loops.LoopSettings, cpieces, gain, say):
+    """Settings, pieces and gain with the consistent-data choice made (:func:`commanded_data.wants_consistent`); when
+    on, the pieces are rebuilt without the velocity correction (the observer takes its place) and the gain refitted."""
+    use, why = commanded_data.wants_consistent(cpieces, gain, settings.consistent_data)
+    say(f"position loop: {why}")
+    if not use:
+        return dataclasses.replace(settings, consistent_data="off"), cpieces, gain
+    settings = dataclasses.replace(settings, consistent_data="on", kinematic_hz=0.0)
+    cpieces = [c for d in data for c in commanded_data.commanded_pieces(d, settings.smooth_hz, 0.0)]
+    gain = loops.estimate_thrust_gain([(c.piece.t_s, c.piece.v_ned_m_s(), c.piece.thrust_axis) for c in cpieces])
+    return settings, cpieces, gain
 
 
 def fit_attitude(data: list[dataset.FlightData], settings: loops.LoopSettings, say) -> ControlLaw:

@@ -34,6 +34,7 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     data = [dataset.flight_data(read_flight_log(px4_sitl_dir / "collect_long.mcap"))]
     law = training.fit_position(data, loops.DEFAULTS["position"], lambda m: None)
     assert law.converged and law.formulation == commanded.FORMULATION
+    assert law.settings["consistent_data"] == "off"  # exploration 1.14 m/s^2 RMS > the inconsistency 0.34
     assert law.diagnostics["instruments"]["kind"] == "exogenous"
     assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
     K, K_inner = law.linear_gains()
@@ -56,17 +57,14 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
 
 
-#: the opt-in treatment of docs/autopilot_loop.md section 6 (errors from the realised acceleration, 1 rad/s high-pass)
-CONSISTENT = loops.settings_with(loops.DEFAULTS["position"], observer_rad_s=0.2, highpass_rad_s=1.0, kinematic_hz=0.0)
-
-
 @pytest.fixture(scope="module")
 def consistent_laws(px4_sitl_dir):
-    """collect_ulog's position law from the MCAP alone and from the ULog + MCAP pair, with :data:`CONSISTENT`."""
+    """Default-settings position laws of the 60 s logs: collect_ulog from the MCAP alone and from the ULog + MCAP pair,
+    collect.mcap."""
     mcap, ulog = str(px4_sitl_dir / "collect_ulog.mcap"), str(px4_sitl_dir / "collect_ulog.ulg")
     runs = (("mcap", [mcap]), ("pair", [ulog, mcap]), ("collect", [str(px4_sitl_dir / "collect.mcap")]))
     return {name: training.fit_position([dataset.flight_data(log) for log in load_training_logs(paths, lambda m: None)],
-                                        CONSISTENT, lambda m: None) for name, paths in runs}
+                                        loops.DEFAULTS["position"], lambda m: None) for name, paths in runs}
 
 
 def _horizontal(law) -> np.ndarray:
@@ -75,13 +73,14 @@ def _horizontal(law) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", ["mcap", "collect"])
-def test_px4_60s_logs_train_with_consistent_errors_and_a_highpass(consistent_laws, name):
-    """collect_ulog.mcap and collect.mcap (60 s, collect's default exploration 0.07 m/s^2 RMS per axis), refused with
-    the default settings, train once the errors are made consistent with the realised acceleration and the horizontal data are
-    high-passed at 1 rad/s: converged, the value positive definite and the law stable on the inner loop identified
+def test_px4_60s_logs_train_with_consistent_data_by_default(consistent_laws, name):
+    """collect_ulog.mcap and collect.mcap (60 s, collect's default exploration 0.068 m/s^2 RMS per axis against an
+    estimate inconsistency of 0.32-0.34 m/s^2): default settings make the errors consistent with the realised
+    acceleration and high-pass the horizontal data at 1 rad/s (docs/autopilot_loop.md section 6), and the law is
+    converged, the value positive definite and the law stable on the inner loop identified
     from the data, the gains near the model optimum [9.94, 9.98, 1.12, 0.066]."""
     law = consistent_laws[name]
-    assert law.converged and law.formulation == commanded.FORMULATION
+    assert law.converged and law.formulation == commanded.FORMULATION and law.settings["consistent_data"] == "on"
     assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
     for gains in _horizontal(law):
         assert np.all(np.abs(gains[:2] - [9.94, 9.98]) < 1.5) and 0.5 < gains[2] < 2.0 and 0.0 < gains[3] < 0.15
