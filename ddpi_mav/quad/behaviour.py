@@ -29,6 +29,8 @@ from ddpi_mav.quad.cascade import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[float, float]
+#: corner (Hz) of the flight's consistent velocity for a law trained on consistent data (train's kinematic_hz default)
+FLIGHT_KINEMATIC_HZ = 0.5
 Vec3 = tuple[float, float, float]
 
 
@@ -269,8 +271,13 @@ class LearnedPolicy:
 
 
 def _velocity_filter(law) -> KinematicVelocity | None:
-    """The flight's consistent-velocity filter for a commanded-formulation position law trained with one."""
+    """The flight's consistent-velocity filter for a commanded-formulation position law: at its training's
+    ``kinematic_hz``; a law trained on consistent data (observer and high-pass, which replace that correction)
+    gets the default corner (:data:`FLIGHT_KINEMATIC_HZ`): both make the velocity follow the position's
+    derivative at low frequency."""
     if law is None or law.formulation != commanded.FORMULATION:
         return None
     cutoff = float(law.settings.get("kinematic_hz", 0.0) or 0.0)
+    if cutoff <= 0 and law.settings.get("consistent_data") == "on":
+        cutoff = FLIGHT_KINEMATIC_HZ
     return KinematicVelocity(cutoff) if cutoff > 0 else None

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddpi_mav.flightlog import read_flight_log
+from ddpi_mav.flightlog import load_training_logs, read_flight_log
 from ddpi_mav.learn import PolynomialBasis, quadratic_matrix
 from ddpi_mav.learn.laws import ControlLaws
 from ddpi_mav.quad import commanded, commanded_data, dataset, loops, training
@@ -50,6 +50,7 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     default, a limit cycle on the stub's PX4 profile, docs/autopilot_loop.md section 5) are not."""
     data, law = long_log_law
     assert law.converged and law.formulation == commanded.FORMULATION
+    assert law.settings["consistent_data"] == "off"  # exploration 1.14 m/s^2 RMS > the inconsistency 0.34
     assert law.diagnostics["instruments"]["kind"] == "exogenous"
     assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
     K, K_inner = law.linear_gains()
@@ -88,15 +89,54 @@ def test_the_yardstick_of_the_px4_profile_on_the_long_log(long_log_law):
     assert len(lines) == 1 and "no model-based yardstick" in lines[0] and "px4" in lines[0]
 
 
-def test_the_real_px4_law_flown_on_the_px4_profile_beats_the_pd_by_4x_on_the_consistent_velocity(long_log_law):
-    """collect_long's law flown in-process on the stub's PX4 profile (EKF2-like estimate errors), 15 s of the
-    spiral: the law acts on the velocity made consistent with the position as in its training
-    (ddpi_mav.quad.kinematic); on EKF2's raw velocity it held 0.49 m (docs/autopilot_loop.md section 5)."""
-    _, law = long_log_law
-    assert law.settings["kinematic_hz"] > 0
-    laws = ControlLaws(position=law, attitude=None)
-    flown = px4_scenarios.policy_flight("px4", lambda engine: LearnedPolicy(laws), duration_s=15.0)
-    pd = px4_scenarios.pd_flight("px4", duration_s=15.0)
-    assert flown["mode"] == "OFFBOARD" and flown["rms_m"] < pd["rms_m"] / 4.0
-    assert max(flown["roll_error_rms_deg"], flown["pitch_error_rms_deg"]) < 3.0
-    assert flown["true_rms_m"] < pd["true_rms_m"]  # the vehicle itself, not only its estimate
+@pytest.fixture(scope="module")
+def consistent_laws(px4_sitl_dir):
+    """Default-settings position laws of the 60 s logs: collect_ulog from the MCAP alone and from the ULog + MCAP pair,
+    collect.mcap."""
+    mcap, ulog = str(px4_sitl_dir / "collect_ulog.mcap"), str(px4_sitl_dir / "collect_ulog.ulg")
+    runs = (("mcap", [mcap]), ("pair", [ulog, mcap]), ("collect", [str(px4_sitl_dir / "collect.mcap")]))
+    return {name: training.fit_position([dataset.flight_data(log) for log in load_training_logs(paths, lambda m: None)],
+                                        loops.DEFAULTS["position"], lambda m: None) for name, paths in runs}
+
+
+def _horizontal(law) -> np.ndarray:
+    K, K_inner = law.linear_gains()
+    return np.array([[K[a, 2 * a], K[a, 2 * a + 1], K_inner[a, 2 * a], K_inner[a, 2 * a + 1]] for a in commanded.HORIZONTAL])
+
+
+@pytest.mark.parametrize("name", ["mcap", "collect"])
+def test_px4_60s_logs_train_with_consistent_data_by_default(consistent_laws, name):
+    """collect_ulog.mcap and collect.mcap (60 s, collect's default exploration 0.068 m/s^2 RMS per axis against an
+    estimate inconsistency of 0.32-0.34 m/s^2): default settings make the errors consistent with the realised
+    acceleration and high-pass the horizontal data at 1 rad/s (docs/autopilot_loop.md section 6), and the law is
+    converged, the value positive definite and the law stable on the inner loop identified
+    from the data, the gains near the model optimum [9.94, 9.98, 1.12, 0.066]."""
+    law = consistent_laws[name]
+    assert law.converged and law.formulation == commanded.FORMULATION and law.settings["consistent_data"] == "on"
+    assert max(law.diagnostics["closed_loop_radius"].values()) < 1.0
+    for gains in _horizontal(law):
+        assert np.all(np.abs(gains[:2] - [9.94, 9.98]) < 1.5) and 0.5 < gains[2] < 2.0 and 0.0 < gains[3] < 0.15
+    assert np.all(np.abs(law.feedback_gain()[2, 4:6] - [9.9, 10.1]) < 1.0)  # down: errors integrated from its input
+
+
+def test_px4_ulog_and_mcap_pair_trains_as_the_mcap_alone(consistent_laws):
+    """Issue 12: the ULog paired with the MCAP of the same flight gives a converged, stable law within 2 % (norm of the
+    horizontal gains) of the MCAP's (measured 1.0 %)."""
+    pair, alone = consistent_laws["pair"], consistent_laws["mcap"]
+    assert pair.converged and max(pair.diagnostics["closed_loop_radius"].values()) < 1.0
+    a, b = _horizontal(pair), _horizontal(alone)
+    assert np.linalg.norm(a - b) < 0.02 * np.linalg.norm(b)
+
+
+def test_laws_from_the_real_px4_logs_flown_on_the_px4_profile_beat_the_pd_by_4x(long_log_law, consistent_laws):
+    """collect_long's law and collect_ulog's (consistent data) flown in-process on the stub's PX4 profile (EKF2-like
+    estimate errors), 12 s of the spiral: each acts on the velocity made consistent with the position
+    (ddpi_mav.quad.kinematic); on EKF2's raw velocity collect_long's held 0.49 m (docs/autopilot_loop.md section 5)."""
+    pd = px4_scenarios.pd_flight("px4", duration_s=12.0)
+    for law in (long_log_law[1], consistent_laws["mcap"]):
+        assert LearnedPolicy(ControlLaws(position=law)).velocity_filter is not None
+        laws = ControlLaws(position=law, attitude=None)
+        flown = px4_scenarios.policy_flight("px4", lambda engine: LearnedPolicy(laws), duration_s=12.0)
+        assert flown["mode"] == "OFFBOARD" and flown["rms_m"] < pd["rms_m"] / 4.0, (flown, pd)
+        assert max(flown["roll_error_rms_deg"], flown["pitch_error_rms_deg"]) < 3.0
+        assert flown["true_rms_m"] < pd["true_rms_m"]  # the vehicle itself, not only its estimate
