@@ -98,15 +98,17 @@ def both_routes(vehicle: VehicleParams, overrides: Mapping[str, float] | None = 
     return out
 
 
-def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0, amp: float = 0.02, seed: int = 0):
+def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0, amp: float = 0.02, seed: int = 0,
+                 omega_rad_s: np.ndarray | None = None):
     """``(t, X, U)`` of one horizontal axis on the higher-order linear plant (the lifted attitude loop, its dead
     time, drag), noise-free, under collect's PD behaviour policy (4, 4) with 20 sines of ``amp`` m/s^2 on the
-    spiral's circle (2 m, 0.5 rad/s); sampled and commanded every tick (4 ms)."""
+    spiral's circle (2 m, 0.5 rad/s); sampled and commanded every tick (4 ms). ``omega_rad_s``: the sines'
+    frequencies (default 20 drawn uniformly in 0.5-10 rad/s with ``seed``)."""
     from ddpi_mav.quad import commanded
     from ddpi_mav.quad.cascade import GRAVITY_M_S2 as g
 
     h, w = loop.h_s, 0.5
-    om = np.random.default_rng(seed).uniform(0.5, 10.0, 20)
+    om = np.random.default_rng(seed).uniform(0.5, 10.0, 20) if omega_rad_s is None else np.asarray(omega_rad_s, float)
     n = int(round(seconds / h))
     t = np.arange(n) * h
     pv = np.array([0.0, 1.0])  # start on the reference's velocity (2 m x 0.5 rad/s), 0 m off
@@ -122,15 +124,16 @@ def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0
     return t, X, U
 
 
-def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: float = 0.02) -> dict[str, Any]:
+def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: float = 0.02,
+                          omega_rad_s: np.ndarray | None = None) -> dict[str, Any]:
     """What policy iteration (least squares, no noise) learns on :func:`exact_flight` (the east axis's loop),
-    against the yardstick's K* of both projections."""
+    against the yardstick's K* of both projections (``omega_rad_s``: the exploration's frequencies)."""
     from ddpi_mav.learn import Trajectory
     from ddpi_mav.quad import commanded_fit, loops, yardstick
 
     drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
     loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
-    t, X, U = exact_flight(loop, drag, seconds, amp)
+    t, X, U = exact_flight(loop, drag, seconds, amp, omega_rad_s=omega_rad_s)
     settings = loops.settings_with(loops.DEFAULTS["position"], estimator="ols")
     law = commanded_fit.fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0,
                                  lambda m: None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from ddpi_mav.offboard import options
 from ddpi_mav.quad.behaviour import make_exploration
@@ -10,36 +11,75 @@ from ddpi_mav.quad.behaviour import make_exploration
 HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along a reference, offboard, "
         "and log telemetry, set-points, reference and excitation to an MCAP file for `ddpi-mav train`.")
 
-#: Exploration defaults, measured on the stub (lockstep, spiral, PD without feed-forward), as
-#: sum_{m=1}^{20} amp sin(w_m t) per axis with w_m in 0.5..10 rad/s (a band the loops respond
-#: to, unlike the seed's +-100 rad/s). 0.02 m/s^2 on u_p (0.063 RMS) and 0.004 on the torques:
-#: from one 60 s collect `ddpi-mav train` learns the position loop in 6 iterations within 4e-4 of
-#: the discounted-ARE gains (either inner mode) and, from a torque collect, the attitude loop in
-#: 10 iterations within 5e-3. Larger position exploration (0.35 m/s^2, 16x the seed's RMS) also
-#: identifies the position loop, but it drives the attitude reference with accelerations the
-#: attitude critic cannot represent and the attitude law comes out wrong (refused by `train`).
-EXPLORE_POS_AMP_M_S2 = 0.02
-EXPLORE_ATT_AMP = 0.004
-EXPLORE_COUNT = 20
-EXPLORE_BAND_RAD_S = (0.5, 10.0)
+
+@dataclass(frozen=True)
+class ExplorationDefaults:
+    """``sum_{m=1}^{count} pos_amp sin(w_m t)`` per axis on u_p (m/s^2), ``w_m ~ U(band_rad_s)``; ``att_amp`` on the
+    torques (normalised, ``--inner torque`` only)."""
+
+    pos_amp_m_s2: float
+    count: int
+    band_rad_s: tuple[float, float]
+    att_amp: float = 0.0
+
+    def rms_m_s2(self) -> float:
+        """Expected RMS of the position exploration per axis, ``pos_amp sqrt(count / 2)`` (m/s^2)."""
+        return self.pos_amp_m_s2 * (self.count / 2.0) ** 0.5
+
+
+#: ``--inner torque`` (and the demo), measured on the ideal stub (lockstep, spiral, PD without feed-forward):
+#: 20 sines of 0.02 m/s^2 on u_p (0.063 RMS) in 0.5..10 rad/s (a band the loops respond to, unlike the seed's
+#: +-100 rad/s) and 0.004 on the torques: from one 60 s collect `ddpi-mav train` learns the position loop in 6
+#: iterations within 4e-4 of the discounted-ARE gains and the attitude loop in 10 iterations within 5e-3.
+#: Larger position exploration (0.35 m/s^2) also identifies the position loop, but it drives the attitude
+#: reference with accelerations the attitude critic cannot represent and the attitude law comes out wrong.
+TORQUE = ExplorationDefaults(pos_amp_m_s2=0.02, count=20, band_rad_s=(0.5, 10.0), att_amp=0.004)
+#: ``--inner autopilot`` (what a PX4 user flies): the position loop is learned through the autopilot's
+#: attitude loop (docs/autopilot_loop.md) from EKF-like estimates whose slow errors (velocity 0.15-0.35 m/s,
+#: attitude 1-3 deg) are ~5x TORQUE's exploration. 20 sines of 0.2 m/s^2 (0.63 m/s^2 RMS per axis; on the
+#: px4 profile tilt RMS ~9 deg, max ~25 deg: inside PX4's 45 deg and the companion's 35 deg default) in
+#: 1..7 rad/s: above the spiral (0.5 rad/s) and the estimate errors' band, below the attitude loop
+#: (~11 rad/s), where the learner's 2-state inner model fits it best (docs/autopilot_loop.md section 7).
+AUTOPILOT = ExplorationDefaults(pos_amp_m_s2=0.2, count=20, band_rad_s=(1.0, 7.0))
+DEFAULTS = {"torque": TORQUE, "autopilot": AUTOPILOT}
+#: the torque path's values under their former names (the demo and tests use them)
+EXPLORE_POS_AMP_M_S2 = TORQUE.pos_amp_m_s2
+EXPLORE_ATT_AMP = TORQUE.att_amp
+EXPLORE_COUNT = TORQUE.count
+EXPLORE_BAND_RAD_S = TORQUE.band_rad_s
+
+
+def _by_inner(attr: str) -> str:
+    return ", ".join(f"{inner} {getattr(d, attr)}" for inner, d in DEFAULTS.items())
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_flight_arguments(parser, default_duration_s=60.0)
     options.add_pd_arguments(parser)
-    g = parser.add_argument_group("exploration: sum_{m=1}^{count} amp sin(w_m t), w_m ~ U(band), per axis")
-    g.add_argument("--explore-pos-amp", type=options.non_negative, default=EXPLORE_POS_AMP_M_S2,
-                   help=f"per-sine amplitude on u_p, m/s^2 (default {EXPLORE_POS_AMP_M_S2})")
-    g.add_argument("--explore-att-amp", type=options.non_negative, default=EXPLORE_ATT_AMP,
-                   help=f"per-sine amplitude on the torques (--inner torque), normalised (default {EXPLORE_ATT_AMP})")
-    g.add_argument("--explore-count", type=int, default=EXPLORE_COUNT, help="sines per axis")
-    g.add_argument("--explore-band-rad-s", type=options.floats(2), default=EXPLORE_BAND_RAD_S, metavar="LO,HI")
+    g = parser.add_argument_group("exploration: sum_{m=1}^{count} amp sin(w_m t), w_m ~ U(band), per axis "
+                                  "(defaults depend on --inner)")
+    g.add_argument("--explore-pos-amp", type=options.non_negative, default=None,
+                   help=f"per-sine amplitude on u_p, m/s^2 (default: {_by_inner('pos_amp_m_s2')})")
+    g.add_argument("--explore-att-amp", type=options.non_negative, default=TORQUE.att_amp,
+                   help=f"per-sine amplitude on the torques (--inner torque), normalised (default {TORQUE.att_amp})")
+    g.add_argument("--explore-count", type=int, default=None, help=f"sines per axis (default: {_by_inner('count')})")
+    g.add_argument("--explore-band-rad-s", type=options.floats(2), default=None, metavar="LO,HI",
+                   help="band of the frequencies, rad/s (default: "
+                        + ", ".join(f"{i} {d.band_rad_s[0]:g},{d.band_rad_s[1]:g}" for i, d in DEFAULTS.items()) + ")")
     g.add_argument("--seed", type=int, default=0, help="seed of the exploration frequencies")
 
 
+def exploration_from_args(args: argparse.Namespace):
+    """The exploration of ``args``: flags given override the defaults of ``args.inner``."""
+    d = DEFAULTS[args.inner]
+    pick = (lambda value, default: default if value is None else value)  # noqa: E731
+    return make_exploration(pick(args.explore_pos_amp, d.pos_amp_m_s2), args.explore_att_amp,
+                            pick(args.explore_count, d.count), tuple(pick(args.explore_band_rad_s, d.band_rad_s)),
+                            args.seed)
+
+
 def run(args: argparse.Namespace) -> int:
-    exploration = make_exploration(args.explore_pos_amp, args.explore_att_amp, args.explore_count,
-                                   tuple(args.explore_band_rad_s), args.seed)
+    exploration = exploration_from_args(args)
     default_hover = args.hover_thrust
 
     def policy_for(param_hover: float | None):

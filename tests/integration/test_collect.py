@@ -89,14 +89,17 @@ def test_reference_and_excitation_topics_and_metadata(collected):
     loops = set(exc["loop"])
     assert loops == ({"position"} if inner == "autopilot" else {"position", "attitude"})
     pos_exc = exc["value"][exc["loop"] == "position"]
-    # m/s^2: the default sum of 20 sines of amplitude a has an RMS of a sqrt(20 / 2) per axis
-    expected_rms = collect_cmd.EXPLORE_POS_AMP_M_S2 * np.sqrt(collect_cmd.EXPLORE_COUNT / 2)
+    # m/s^2: the default of the inner mode, a sum of `count` sines of amplitude a, has an RMS of a sqrt(count / 2)
+    defaults = collect_cmd.DEFAULTS[inner]
+    expected_rms = defaults.rms_m_s2()
     assert 0.7 * expected_rms < np.sqrt(np.mean(pos_exc**2)) < 1.4 * expected_rms
     meta = log.metadata["ddpi"]
     assert json.loads(meta["trajectory"])["reference"]["name"] == "spiral"
     assert json.loads(meta["inner"])["mode"] == inner
     behaviour = json.loads(meta["behaviour"])
-    assert behaviour["policy"]["kind"] == "pd" and behaviour["exploration"]["position"]["count"] == 20
+    assert behaviour["policy"]["kind"] == "pd" and behaviour["exploration"]["position"]["count"] == defaults.count
+    omega = np.asarray(behaviour["exploration"]["position"]["omega_rad_s"])
+    assert defaults.band_rad_s[0] <= omega.min() and omega.max() <= defaults.band_rad_s[1]
     # no --hover-thrust given: the PD used the vehicle's MPC_THR_HOVER (the stub's true 0.500339)
     assert json.loads(meta["loops"])["position"]["hover_thrust"] == pytest.approx(0.500339, abs=1e-6)
 
