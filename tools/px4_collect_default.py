@@ -90,7 +90,8 @@ def flown(log: Path) -> dict[str, Any]:
     """RMS position error after 5 s (m), roll / pitch error RMS (deg)."""
     m = flight_metrics(read_flight_log(log), settle_s=5.0)
     return {"position_rms_m": round(m.position_m.rms_norm, 4), "position_axes_m": np.round(m.position_m.rms, 3).tolist(),
-            "roll_pitch_rms_deg": np.round(np.degrees(m.attitude_rad.rms[:2]), 2).tolist()}
+            "roll_pitch_rms_deg": None if m.attitude_rad is None else  # fly --policy autopilot: no attitude set-point
+            np.round(np.degrees(m.attitude_rad.rms[:2]), 2).tolist()}
 
 
 def law_figures(laws: Any, report: Any) -> dict[str, Any]:
