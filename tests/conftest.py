@@ -23,6 +23,10 @@ def px4_sitl_dir() -> Path:
     return PX4_SITL_DIR
 
 
+#: modules whose tests take 30-80 s each on the 2-core machine (pytest --durations)
+LONGEST_FIRST = {"test_quad_pipeline", "test_demo", "test_train_cli", "test_px4_logs", "test_train_noisy", "test_collect"}
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """With pytest-xdist ``--dist loadgroup``: the tests of a module with module- or session-scoped
     fixtures (a flight, a collect, the demo) stay on one worker, so each such fixture is built once;
@@ -35,3 +39,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             shared[path] = 'scope="module"' in source or 'scope="session"' in source
         if shared[path]:
             item.add_marker(pytest.mark.xdist_group(item.path.stem))
+    # longest first: xdist hands tests out in this order, so the long end-to-end modules start at once on
+    # both workers instead of one of them finishing alone (330 s vs about 270 s of work per worker)
+    items.sort(key=lambda item: item.path.stem not in LONGEST_FIRST)
