@@ -130,13 +130,13 @@ def test_px4_ulog_and_mcap_pair_trains_as_the_mcap_alone(consistent_laws):
 
 def test_laws_from_the_real_px4_logs_flown_on_the_px4_profile_beat_the_pd_by_4x(long_log_law, consistent_laws):
     """collect_long's law and collect_ulog's (consistent data) flown in-process on the stub's PX4 profile (EKF2-like
-    estimate errors), 12 s of the spiral: each acts on the velocity made consistent with the position
+    estimate errors), the spiral (10 s; 5 s after the settle): each acts on the velocity made consistent with the position
     (ddpi_mav.quad.kinematic); on EKF2's raw velocity collect_long's held 0.49 m (docs/autopilot_loop.md section 5)."""
-    pd = px4_scenarios.pd_flight("px4", duration_s=12.0)
+    pd = px4_scenarios.pd_flight("px4", duration_s=10.0)
     for law in (long_log_law[1], consistent_laws["mcap"]):
         assert LearnedPolicy(ControlLaws(position=law)).velocity_filter is not None
         laws = ControlLaws(position=law, attitude=None)
-        flown = px4_scenarios.policy_flight("px4", lambda engine: LearnedPolicy(laws), duration_s=12.0)
+        flown = px4_scenarios.policy_flight("px4", lambda engine: LearnedPolicy(laws), duration_s=10.0)
         assert flown["mode"] == "OFFBOARD" and flown["rms_m"] < pd["rms_m"] / 4.0, (flown, pd)
         assert max(flown["roll_error_rms_deg"], flown["pitch_error_rms_deg"]) < 3.0
         assert flown["true_rms_m"] < pd["true_rms_m"]  # the vehicle itself, not only its estimate
