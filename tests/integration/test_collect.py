@@ -48,7 +48,10 @@ def test_link_statistics_are_logged_through_the_flight(collected):
     _, out, _, _ = collected
     log = read_flight_log(out)
     link, attitude = log.topic("/ddpi/link"), log.topic("/vehicle/attitude")
-    assert len(link) >= DURATION_S / 2  # about once a second, and a last one when the flight ends
+    # about once a second of wall time, and a last one when the flight ends (a lockstep flight of DURATION_S of
+    # vehicle time takes less or more wall time depending on the machine: 9 records for 20 s seen on a fast one)
+    wall_s = (attitude.log_time_ns[-1] - attitude.log_time_ns[0]) / 1e9
+    assert len(link) >= max(3.0, wall_s / 2), (len(link), wall_s)
     assert link["lost"][-1] == 0 and link["bad_frames"][-1] == 0
     assert link["received"][-1] > len(attitude) and link["logged"][-1] >= len(attitude)
     received = link["received"]  # grows through the flight; the last record may follow a periodic one at once
