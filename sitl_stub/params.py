@@ -65,6 +65,7 @@ class VehicleParams:
     noise_rate_rad_s: float = 0.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gravity_m_s2: float = GRAVITY_M_S2
+    estimate_errors: float = 1.0  # px4 profile: scale of the EKF2-like estimate errors and IMU noise (0 = exact estimates)
     profile: str = "ideal"  # vehicle and autopilot model: "ideal" (the seed's) or "px4" (PX4 v1.14 + SIH)
 
     def __post_init__(self) -> None:
@@ -79,7 +80,7 @@ class VehicleParams:
         if min(self.inertia_kgm2) <= 0 or min(self.max_torque_nm) <= 0:
             raise ConfigError(f"inertia and max torque must be > 0, got {self.inertia_kgm2}, {self.max_torque_nm}")
         non_negative = ("arm_length_m", "motor_tau_s", "drag_linear_n_s_m", "drag_angular_nm_s_rad", "payload_kg",
-                        "noise_pos_m", "noise_vel_m_s", "noise_att_rad", "noise_rate_rad_s")
+                        "noise_pos_m", "noise_vel_m_s", "noise_att_rad", "noise_rate_rad_s", "estimate_errors")
         for name in non_negative:
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
@@ -156,6 +157,8 @@ _FLAGS = (
     ("--noise-rate-rad-s", "noise_rate_rad_s", None, "body-rate noise sigma (rad/s)"),
     ("--wind-ned-m-s", "wind_ned_m_s", 3, "wind N E D (m/s; acts through linear drag)"),
     ("--gravity-m-s2", "gravity_m_s2", None, "gravity (m/s^2)"),
+    ("--estimate-errors", "estimate_errors", None, "--profile px4: scale of the estimator's errors (attitude and "
+     "velocity biases, position wander) and IMU noise; 0 = the estimate is the true state"),
 )
 
 

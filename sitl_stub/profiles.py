@@ -16,7 +16,7 @@ from typing import Any, Mapping
 from sitl_stub.allocation import SIHSIM_QUADX, Allocator
 from sitl_stub.autopilot import Autopilot
 from sitl_stub.dynamics import Quadrotor
-from sitl_stub.estimate import Px4Estimator
+from sitl_stub.estimate import ErrorModel, Px4Estimator
 from sitl_stub.params import VehicleParams
 from sitl_stub.px4_control import make_controllers
 from sitl_stub.px4params import PARAM_TYPE_INT32, Param, ParamTable, default_params
@@ -93,5 +93,5 @@ def build(vehicle: VehicleParams, seed: int, dt_s: float, physics_rate_hz: float
     ticks = int(round(PX4_TICK_S / dt_s))
     plant = SihQuadrotor(vehicle, dt_s, Allocator().motors, delay_steps=ticks)
     autopilot = Autopilot(params, g, PX4_TICK_S, controllers=make_controllers)
-    return Parts(params, plant, autopilot, Px4Estimator(seed, PX4_TICK_S), ticks, True,
-                 PX4_MIN_INTERVAL_S, True)
+    estimator = Px4Estimator(seed, PX4_TICK_S, ErrorModel(scale=vehicle.estimate_errors))
+    return Parts(params, plant, autopilot, estimator, ticks, True, PX4_MIN_INTERVAL_S, True)

@@ -86,8 +86,8 @@ def test_profile_composes_with_other_flags_and_toml(tmp_path):
         VehicleParams(profile="nope")
 
 
-def hovering(seed: int = 0, seconds: float = 8.0) -> Engine:
-    e = Engine(VehicleParams.for_profile("px4"), seed=seed)
+def hovering(seed: int = 0, seconds: float = 8.0, **vehicle) -> Engine:
+    e = Engine(VehicleParams.for_profile("px4").replace(**vehicle), seed=seed)
     e.autopilot.arm(0.0)
     e.autopilot.takeoff(math.nan, 0.0, 0.0)
     for _ in range(int(seconds / e.dt_s)):
@@ -118,6 +118,24 @@ def test_hover_thrust_is_the_sih_physics_and_the_estimate_is_not_the_truth():
         stream(e, 3.0, sp)  # SIH_KDV 1 N s/m on 1 kg: the climb rate settles to (T - m g) / KDV within ~1 s
         climbs[thrust] = -e.truth().v_ned_m_s[2]
     assert abs(climbs[9.80665 / 20.0]) < 0.04 and climbs[0.5] == pytest.approx(0.5 * 20.0 - 9.80665, abs=0.04), climbs
+
+
+def test_estimate_errors_zero_publishes_the_true_state():
+    e = hovering(estimate_errors=0.0)
+    truths, compared = {}, 0
+    for _ in range(100):
+        truths[round(e.truth().t_boot_s, 6)] = e.truth()
+        e.step()
+        o = e.observation()
+        t = truths.get(round(o.t_s, 6))  # the estimate of the state at its tick (PX4's 4 ms; the physics steps 2 ms)
+        if t is None:
+            continue
+        compared += 1
+        assert math.dist(o.p_ned_m, t.p_ned_m) < 1e-9 and math.dist(o.v_ned_m_s, t.v_ned_m_s) < 1e-9
+        assert math.dist(o.euler_rad, quat.to_euler(t.q_wxyz)) < 1e-6  # the published tick's truth, no noise
+    assert compared >= 40
+    with pytest.raises(ConfigError, match="estimate_errors"):
+        VehicleParams.for_profile("px4").replace(estimate_errors=-1.0)
 
 
 def test_estimate_is_seeded():
