@@ -20,10 +20,13 @@ invariant, and closed on a circle, ``a_d' = -w^2 v_d``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ddpi_mav import frames
+from ddpi_mav.errors import DataError
 from ddpi_mav.quad.cascade import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
@@ -100,35 +103,87 @@ def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
     return float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
 
 
-def arx_fit(pairs: list[tuple[FloatArray, FloatArray]]) -> FloatArray:
-    """``[c1, c2, c3, c4, c0]`` of the ARX(2, 2) model of :func:`delay_fit_residual`, pooled over ``(a, u)`` pieces."""
-    rows = [_arx_rows(a, u) for a, u in pairs]
-    return np.linalg.lstsq(np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows]), rcond=None)[0]
+#: order of the inner-loop model the stability check identifies (ARX(n, n), docs/autopilot_loop.md section 9). On a 60 s
+#: profile collect against the profile's linearised 10-state loop: ARX(2, 2) has 0.74 of gain at 15 rad/s where the
+#: loop has 0.65, calls the model optimum unstable (radius 1.037 per 8 ms; truth 0.99207) and the stub-trained
+#: double-integrator law stable (0.996; truth 1.0037); ARX(6, 6) gives 0.99204 and 1.0008
+STABILITY_ORDER = 6
 
 
-def closed_loop_radius(arx: FloatArray, h_s: float, delay_steps: int, drag_1_s: float, gains: ArrayLike) -> float:
+@dataclass(frozen=True)
+class InnerModel:
+    """``a[k] = sum_i c_i a[k-i] + sum_j b_j u[k-1-D-j] + c0`` (i = 1..n, j = 0..n-1): one horizontal axis's inner
+    loop identified from the data (equation error, least squares), ``u[k]`` the commanded acceleration held over
+    ``[t_k, t_{k+1})``, ``D`` whole samples of dead time; ``theta = [c_1..c_n, b_0..b_{n-1}, c0]``; ``residual`` the
+    fit's relative residual."""
+
+    order: int
+    delay_steps: int
+    theta: FloatArray
+    residual: float
+
+    def response(self, w_rad_s: ArrayLike, h_s: float) -> NDArray[np.complex128]:
+        """Frequency response ``a / u`` at ``w_rad_s`` (rad/s) for the sample period ``h_s``."""
+        n, th = self.order, self.theta
+        z = np.exp(1j * np.asarray(w_rad_s, float) * h_s)
+        num = sum(th[n + j] * z ** (-(1 + self.delay_steps + j)) for j in range(n))
+        return num / (1.0 - sum(th[i - 1] * z ** (-i) for i in range(1, n + 1)))
+
+
+def _rows(a: FloatArray, u: FloatArray, order: int, delay_steps: int) -> tuple[FloatArray, FloatArray]:
+    k = np.arange(max(order, delay_steps + order), len(a))
+    cols = [a[k - i] for i in range(1, order + 1)] + [u[k - 1 - delay_steps - j] for j in range(order)]
+    return np.stack(cols + [np.ones(len(k))], axis=-1), a[k]
+
+
+def fit_inner_model(pairs: list[tuple[FloatArray, FloatArray]], order: int = STABILITY_ORDER,
+                    max_delay_steps: int = 18) -> InnerModel:
+    """The :class:`InnerModel` of ``order`` pooled over ``(a (N,), u (N-1,))`` pieces at the dead time (whole samples,
+    0..``max_delay_steps``) with the smallest relative residual; DataError when no piece is long enough."""
+    best = None
+    for D in range(max_delay_steps + 1):
+        rows = [_rows(a, u, order, D) for a, u in pairs if len(a) > D + 2 * order + 2]
+        if not rows:
+            raise DataError("no segment is long enough to identify the inner loop")
+        A, y = np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+        theta = np.linalg.lstsq(A, y, rcond=None)[0]
+        res = float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
+        if best is None or res < best.residual:
+            best = InnerModel(order, D, theta, res)
+    assert best is not None
+    return best
+
+
+def closed_loop_radius(model: InnerModel, h_s: float, drag_1_s: float, gains: ArrayLike) -> float:
     """Spectral radius of one horizontal axis under ``u = -K [e_p, e_v, a, adot]`` on the identified plant.
 
-    Plant (sample period ``h_s``): ``p+ = p + h v``, ``v+ = (1 - d h) v + h a``, the ARX(2, 2) inner loop
-    ``arx`` driven by the command issued ``delay_steps`` samples earlier; ``adot ~ (a_k - a_{k-1}) / h``.
-    Below 1: stable through the inner loop and its dead time (the cost of the law is not involved).
+    Plant (sample period ``h_s``): ``p+ = p + h v``, ``v+ = (1 - d h) v + h a``, the :class:`InnerModel` driven by
+    the commands issued ``D`` samples and more earlier; ``adot ~ (a_k - a_{k-1}) / h``. Below 1: stable through the
+    inner loop and its dead time (the cost of the law is not involved). State: ``[p, v, a_k..a_{k-n+1},
+    u_{k-1}..u_{k-D-n+1}]``.
     """
     kp, kv, ka, kd = (float(g) for g in gains)
-    D, n = int(delay_steps), 5 + int(delay_steps)
-    eye = np.eye(n)
-    command = np.zeros(n)
-    command[:4] = [-kp, -kv, -ka - kd / h_s, kd / h_s]
-    acting = command if D == 0 else eye[4 + D]
-    M = np.zeros((n, n))
+    n, D, th = model.order, model.delay_steps, model.theta
+    ia, iu, nu = 2, 2 + n, D + n - 1
+    size = iu + nu
+    command = np.zeros(size)
+    command[[0, 1, ia, ia + 1]] = [-kp, -kv, -ka - kd / h_s, kd / h_s]
+    M = np.zeros((size, size))
     M[0, :2] = [1.0, h_s]
-    M[1, 1:3] = [1.0 - drag_1_s * h_s, h_s]
-    M[2] = arx[0] * eye[2] + arx[1] * eye[3] + arx[2] * acting + arx[3] * eye[4]
-    M[3, 2] = 1.0
-    M[4] = acting  # the input that acted at the last sample
-    if D:
-        M[5] = command
-        for j in range(6, n):
-            M[j, j - 1] = 1.0
+    M[1, 1], M[1, ia] = 1.0 - drag_1_s * h_s, h_s
+    M[ia, ia:ia + n] = th[:n]
+    for j in range(n):  # b_j u_{k-D-j}
+        lag = D + j
+        if lag == 0:
+            M[ia] += th[n + j] * command
+        else:
+            M[ia, iu + lag - 1] += th[n + j]
+    for i in range(1, n):
+        M[ia + i, ia + i - 1] = 1.0
+    if nu:
+        M[iu] = command
+        for j in range(1, nu):
+            M[iu + j, iu + j - 1] = 1.0
     return float(np.abs(np.linalg.eigvals(M)).max())
 
 

@@ -37,6 +37,7 @@ class CommandedPiece:
     omega: FloatArray
     setpoints: dataset.Inputs
     exploration: FloatArray | None = None
+    exploration_omega_rad_s: FloatArray | None = None  # its frequencies (rad/s, (3, count)) from the metadata, if any
 
 
 def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic_hz: float = 0.0) -> list[CommandedPiece]:
@@ -53,8 +54,18 @@ def commanded_pieces(data: dataset.FlightData, smooth_hz: float = 0.0, kinematic
         piece = dataset.PositionPiece(t, loops.position_state(p, v), loops.position_state(p_d, v_d), tb)
         ex = data.exploration
         explore = None if ex is None else instruments.held(ex.t_s, ex.values, t)
-        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp, explore))
+        out.append(CommandedPiece(piece, a_d, sp.values[j, 0], euler, omega, sp, explore, _omega(data)))
     return out
+
+
+def _omega(data: dataset.FlightData) -> FloatArray | None:
+    """The position exploration's frequencies (rad/s, (3, count) NED) from the log's metadata, None when absent."""
+    pos = (data.behaviour.get("exploration") or {}).get("position") or {}
+    try:
+        w = np.asarray(pos.get("omega_rad_s") or [], float)
+    except (TypeError, ValueError):
+        return None
+    return w if w.ndim == 2 and w.shape[0] >= 2 and w.size and np.all(np.isfinite(w)) else None
 
 
 def _commanded_inputs(c: CommandedPiece, k: float, delay_s: float, values: FloatArray | None = None) -> FloatArray:
@@ -82,12 +93,13 @@ def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tupl
                                                        "residual_at_zero": float(np.sqrt(scores[0]))}
 
 
-def inner_models(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float) -> list[FloatArray]:
-    """Per horizontal axis the ARX(2, 2) inner loop (:func:`ddpi_mav.quad.commanded.arx_fit`) at the dead time."""
+def inner_models(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> list[commanded.InnerModel]:
+    """Per horizontal axis the inner loop the stability check uses (:func:`ddpi_mav.quad.commanded.fit_inner_model`,
+    ARX of :data:`~ddpi_mav.quad.commanded.STABILITY_ORDER` at its own best dead time), from the unshifted input."""
     k = gain.accel_per_thrust_m_s2
     inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
-    inputs = [_commanded_inputs(c, k, delay_s) for c in pieces]
-    return [commanded.arx_fit([(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)]) for ax in commanded.HORIZONTAL]
+    inputs = [_commanded_inputs(c, k, 0.0) for c in pieces]
+    return [commanded.fit_inner_model([(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)]) for ax in commanded.HORIZONTAL]
 
 
 def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:
@@ -105,10 +117,13 @@ def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain,
     return out
 
 
-def wants_consistent(pieces: list[CommandedPiece], gain: loops.ThrustGain, mode: str) -> tuple[bool, str]:
-    """Whether to make the data consistent (:func:`consistent`) and why. ``mode`` "on", "off" or "auto": when the
+def wants_consistent(pieces: list[CommandedPiece], gain: loops.ThrustGain, mode: str,
+                     highpass_rad_s: float = 1.0) -> tuple[bool, str]:
+    """Whether to make the data consistent (:func:`consistent`) and why. ``mode`` "on", "off" or "auto": on when the
     logged exploration (RMS per horizontal axis) is smaller than the estimates' inconsistency (the thrust-gain fit's
-    residual): PX4 logs, 0.068 m/s^2 against 0.32-0.34 for the 60 s ones, 1.14 against 0.34 for collect_long."""
+    residual; PX4 logs: 0.068 m/s^2 against 0.32-0.34 for the 60 s ones, 1.14 against 0.34 for collect_long), or when
+    every exploration frequency (the log's metadata) lies above ``highpass_rad_s``, so that the high-pass removes the
+    estimates' slow errors and none of the exploration (``collect --inner autopilot``'s default, 1-7 rad/s)."""
     if mode not in ("auto", "on", "off"):
         raise ConfigError(f"consistent_data must be 'auto', 'on' or 'off', got {mode!r}")
     if mode != "auto":
@@ -117,9 +132,18 @@ def wants_consistent(pieces: list[CommandedPiece], gain: loops.ThrustGain, mode:
         return False, "consistent data off: no exploration logged"
     ex = np.concatenate([c.exploration[:, :2] for c in pieces])
     rms = float(np.sqrt(np.mean(ex**2)))
-    use = rms < gain.residual_rms_m_s2
-    return use, (f"exploration {rms:.3f} m/s^2 RMS per horizontal axis {'<' if use else '>='} the estimates' inconsistency "
-                 f"{gain.residual_rms_m_s2:.3f} m/s^2 (thrust-gain fit residual): consistent data {'on' if use else 'off'}")
+    omegas = [c.exploration_omega_rad_s for c in pieces]
+    lowest = None if any(w is None for w in omegas) else min(float(np.min(w[:2])) for w in omegas)  # type: ignore[index]
+    if rms < gain.residual_rms_m_s2:
+        return True, (f"exploration {rms:.3f} m/s^2 RMS per horizontal axis < the estimates' inconsistency "
+                      f"{gain.residual_rms_m_s2:.3f} m/s^2 (thrust-gain fit residual): consistent data on")
+    if highpass_rad_s > 0 and lowest is not None and lowest >= highpass_rad_s:
+        return True, (f"exploration {rms:.3f} m/s^2 RMS per horizontal axis, all of it above the {highpass_rad_s:g} rad/s "
+                      f"high-pass (lowest frequency {lowest:.2f} rad/s): consistent data on")
+    return False, (f"exploration {rms:.3f} m/s^2 RMS per horizontal axis >= the estimates' inconsistency "
+                   f"{gain.residual_rms_m_s2:.3f} m/s^2 (thrust-gain fit residual)"
+                   + ("" if lowest is None else f", lowest frequency {lowest:.2f} rad/s below the {highpass_rad_s:g} rad/s high-pass")
+                   + ": consistent data off")
 
 
 #: columns of ``X`` of the horizontal axes (errors, inner states, reference)

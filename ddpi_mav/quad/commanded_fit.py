@@ -110,21 +110,22 @@ def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, 
     return law
 
 
-def check_stability(law: ControlLaw, models: list[np.ndarray], h_s: float, delay_s: float, drag_1_s: float, say) -> dict:
+def check_stability(law: ControlLaw, models: list[commanded.InnerModel], h_s: float, drag_1_s: float, say) -> dict:
     """InsufficientExcitationError when the learned law is not stable on the inner loop identified from the data
-    (ARX(2, 2) at the dead time, :func:`ddpi_mav.quad.commanded.closed_loop_radius`); returns the radii per axis."""
+    (:func:`ddpi_mav.quad.commanded.fit_inner_model`, :func:`~ddpi_mav.quad.commanded.closed_loop_radius`); returns
+    the radii per axis."""
     K, K_rest = law.linear_gains()
-    steps = int(round(delay_s / h_s))
     radii = {}
-    for axis, arx in zip(commanded.HORIZONTAL, models):
+    for axis, model in zip(commanded.HORIZONTAL, models):
         gains = [K[axis, 2 * axis], K[axis, 2 * axis + 1], K_rest[axis, 2 * axis], K_rest[axis, 2 * axis + 1]]
-        radii[AXES[axis]] = commanded.closed_loop_radius(arx, h_s, steps, drag_1_s, gains)
+        radii[AXES[axis]] = commanded.closed_loop_radius(model, h_s, drag_1_s, gains)
         if not radii[AXES[axis]] < 1.0:
             raise InsufficientExcitationError(
                 f"position/{AXES[axis]}: the learned law K = [{', '.join(f'{g:.4g}' for g in gains)}] on [e_p, e_v, a, adot] "
-                f"is not stable on the inner loop identified from the data (ARX(2, 2), dead time {delay_s * 1000:.0f} ms, "
-                f"{h_s * 1000:.0f} ms samples): spectral radius {radii[AXES[axis]]:.5f} >= 1; the data do not determine the "
-                f"inner-state gains well enough ({EXPLORATION_HINT})")
-    say("position loop: closed loop on the identified inner loop with its dead time: spectral radius "
-        + ", ".join(f"{a} {r:.5f}" for a, r in radii.items()) + " (< 1: stable)")
+                f"is not stable on the inner loop identified from the data (ARX({model.order}, {model.order}), dead time "
+                f"{model.delay_steps * h_s * 1000:.0f} ms, {h_s * 1000:.0f} ms samples): spectral radius {radii[AXES[axis]]:.5f} "
+                f">= 1; the data do not determine the inner-state gains well enough ({EXPLORATION_HINT})")
+    say("position loop: closed loop on the inner loop identified from the data (ARX("
+        + ", ".join(f"{m.order}, {m.order}) with {m.delay_steps * h_s * 1000:.0f} ms dead time" for m in models[:1])
+        + "): spectral radius " + ", ".join(f"{a} {r:.5f}" for a, r in radii.items()) + " (< 1: stable)")
     return radii

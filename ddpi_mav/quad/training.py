@@ -154,7 +154,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         trajs, first_stage = commanded_data.instrumented(trajs, cpieces, settings, delay, say)
         law = fit_commanded(trajs, settings, gains, say)
         h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
-        radii = check_stability(law, commanded_data.inner_models(cpieces, gain, delay), h, delay, gain.drag_1_s[0], say)
+        radii = check_stability(law, commanded_data.inner_models(cpieces, gain), h, gain.drag_1_s[0], say)
         law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii})
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
@@ -169,7 +169,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
 def _consistency(data, settings: loops.LoopSettings, cpieces, gain, say):
     """Settings, pieces and gain with the consistent-data choice made (:func:`commanded_data.wants_consistent`); when
     on, the pieces are rebuilt without the velocity correction (the observer takes its place) and the gain refitted."""
-    use, why = commanded_data.wants_consistent(cpieces, gain, settings.consistent_data)
+    use, why = commanded_data.wants_consistent(cpieces, gain, settings.consistent_data, settings.highpass_rad_s)
     say(f"position loop: {why}")
     if not use:
         return dataclasses.replace(settings, consistent_data="off"), cpieces, gain

@@ -120,13 +120,15 @@ def test_axes_laws_merge_into_one_basis_with_one_constant():
     np.testing.assert_allclose(feats(unique) @ merged, feats(exps) @ W)
 
 
-def _zoh_arx(h: float) -> np.ndarray:
-    """ARX(2, 2) coefficients of the exact zero-order-hold discretisation of wn^2 / (s^2 + 2 zeta wn s + wn^2)."""
+def _zoh_arx(h: float, delay_steps: int = 0, order: int = 2) -> commanded.InnerModel:
+    """The exact zero-order-hold discretisation of wn^2 / (s^2 + 2 zeta wn s + wn^2) as an ARX(order, order)
+    (coefficients beyond the second zero)."""
     from scipy.signal import cont2discrete
 
     num, den, _ = cont2discrete(([WN**2], [1.0, 2 * ZETA * WN, WN**2]), h, method="zoh")
     b, a = np.ravel(num)[-2:], np.ravel(den)
-    return np.array([-a[1], -a[2], b[0], b[1], 0.0])
+    pad = [0.0] * (order - 2)
+    return commanded.InnerModel(order, delay_steps, np.array([-a[1], -a[2], *pad, b[0], b[1], *pad, 0.0]), 0.0)
 
 
 def _continuous_max_real(gains, delay_s: float) -> float:
@@ -149,10 +151,30 @@ def _continuous_max_real(gains, delay_s: float) -> float:
 @pytest.mark.parametrize("delay_s", [0.0, 0.04, 0.08])
 def test_the_closed_loop_radius_agrees_with_the_continuous_plant(gains, delay_s):
     h = 0.004
-    radius = commanded.closed_loop_radius(_zoh_arx(h), h, int(round(delay_s / h)), DRAG, gains)
+    radius = commanded.closed_loop_radius(_zoh_arx(h, int(round(delay_s / h))), h, DRAG, gains)
+    # the state of a higher-order model holds more past values: the same plant gives the same radius
+    assert commanded.closed_loop_radius(_zoh_arx(h, int(round(delay_s / h)), 6), h, DRAG, gains) == pytest.approx(radius, abs=1e-9)
     rate = _continuous_max_real(gains, delay_s) if delay_s > 0 else float(np.linalg.eigvals(
         np.array([[0, 1, 0, 0], [0, -DRAG, 1, 0], [0, 0, 0, 1], [0, 0, -WN**2, -2 * ZETA * WN]])
         - np.outer([0, 0, 0, WN**2], gains)).real.max())
     assert (radius < 1.0) == (rate < 0.0)
     # the discrete adot (a difference quotient) and the Pade delay differ by up to ~0.08 1/s in the decay rate
     assert np.log(radius) / h == pytest.approx(rate, abs=0.1 + 0.1 * abs(rate))
+
+
+def test_the_inner_model_fit_recovers_an_exact_plant_and_its_dead_time():
+    """Noise-free data of the ZOH plant driven by a random input 40 ms late: the fit of order 2 finds 10 samples
+    of 4 ms and the coefficients; its response is the continuous plant's (ZOH) at the sample instants."""
+    h, delay = 0.004, 10
+    exact = _zoh_arx(h, delay)
+    u = np.random.default_rng(0).normal(size=3000)
+    a = np.zeros(3001)
+    th = exact.theta
+    for k in range(2, 3001):
+        a[k] = th[0] * a[k - 1] + th[1] * a[k - 2] + sum(th[2 + j] * u[k - 1 - delay - j] for j in range(2) if k - 1 - delay - j >= 0)
+    model = commanded.fit_inner_model([(a, u)], order=2)
+    assert model.delay_steps == delay and model.residual < 1e-9
+    np.testing.assert_allclose(model.theta[:4], th[:4], rtol=1e-6, atol=1e-9)
+    w = np.array([1.0, 5.0, 11.0, 20.0])
+    expected = WN**2 / ((1j * w) ** 2 + 2 * ZETA * WN * 1j * w + WN**2) * np.exp(-1j * w * h * (delay + 0.5))
+    np.testing.assert_allclose(model.response(w, h), expected, rtol=2e-2)  # ZOH: half a sample of extra lag

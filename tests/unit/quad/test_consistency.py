@@ -45,3 +45,33 @@ def test_highpass_commutes_with_the_axis_dynamics_and_removes_constants():
     assert np.sqrt(np.mean(resid[keep] ** 2)) < 0.1 * np.sqrt(np.mean(F[keep, 2] ** 2))
     assert abs(consistency.highpass_zero_phase(T, np.full(len(T), 3.0), 1.0)).max() < 1e-6
     assert keep[0] == keep[-1] == False and keep.sum() > 0.8 * len(T)  # noqa: E712
+
+
+def _piece(rms: float, band: tuple[float, float] | None):
+    """What :func:`commanded_data.wants_consistent` reads of a piece: the held exploration and its frequencies."""
+    from types import SimpleNamespace
+
+    omega = None if band is None else np.random.default_rng(0).uniform(*band, size=(3, 20))
+    return SimpleNamespace(exploration=np.full((100, 3), rms), exploration_omega_rad_s=omega)
+
+
+def test_consistent_data_auto_turns_on_for_weak_exploration_or_exploration_above_the_highpass():
+    from types import SimpleNamespace
+
+    import pytest
+
+    from ddpi_mav.errors import ConfigError
+    from ddpi_mav.quad.commanded_data import wants_consistent
+
+    gain = SimpleNamespace(residual_rms_m_s2=0.32)
+    cases = {(0.068, (0.5, 10.0)): True,  # the shared 60 s PX4 logs: weaker than the estimates' inconsistency
+             (1.14, (0.5, 10.0)): False,  # collect_long: strong, and partly below the high-pass
+             (0.70, (1.0, 7.0)): True,  # collect --inner autopilot's default: all of it above 1 rad/s
+             (0.70, None): False}  # no frequencies in the metadata: the RMS rule alone
+    for (rms, band), expected in cases.items():
+        use, why = wants_consistent([_piece(rms, band)], gain, "auto", highpass_rad_s=1.0)
+        assert use is expected and ("on" if expected else "off") in why, why
+    assert wants_consistent([_piece(0.70, (1.0, 7.0))], gain, "auto", highpass_rad_s=1.5)[0] is False
+    assert wants_consistent([_piece(0.70, (1.0, 7.0))], gain, "off")[0] is False
+    with pytest.raises(ConfigError):
+        wants_consistent([_piece(0.70, (1.0, 7.0))], gain, "maybe")

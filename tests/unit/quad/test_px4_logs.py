@@ -46,8 +46,7 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
     """collect_long.mcap (120 s, exploration 0.35 m/s^2 per sine), default settings: exogenous-instrument IV (the
     default on the commanded formulation) converges to a value positive definite on the error block, where least
     squares and lagged-window IV left the stabilising solution, and the law is stable on the inner loop identified
-    from the data with its dead time; the gains learned with the input shifted by the dead time (the earlier
-    default, a limit cycle on the stub's PX4 profile, docs/autopilot_loop.md section 5) are not."""
+    from the data (ARX(6, 6)); the stub-trained double-integrator law, which limit-cycled on this PX4, is not."""
     data, law = long_log_law
     assert law.converged and law.formulation == commanded.FORMULATION
     assert law.settings["consistent_data"] == "off"  # exploration 1.14 m/s^2 RMS > the inconsistency 0.34
@@ -66,11 +65,13 @@ def test_px4_long_log_trains_a_converged_stable_commanded_law_with_default_setti
         assert np.linalg.eigvals(A - np.outer([0, 0, 0, wn**2], gain)).real.max() < 0.0
     pieces = commanded_data.commanded_pieces(data[0], 0.0, loops.DEFAULTS["position"].kinematic_hz)
     gain_fit = loops.estimate_thrust_gain([(c.piece.t_s, c.piece.v_ned_m_s(), c.piece.thrust_axis) for c in pieces])
-    delay = law.diagnostics["dead_time_s"]
-    north = commanded_data.inner_models(pieces, gain_fit, delay)[0]
-    h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms; the dead time is 8.5 of them: 9 as in train
-    shifted_gains = (10.13, 9.23, 0.83, -0.022)  # north, learned with the input shifted by the dead time
-    assert commanded.closed_loop_radius(north, h, int(round(delay / h)), gain_fit.drag_1_s[0], shifted_gains) > 1.0
+    h = float(np.median(np.diff(pieces[0].piece.t_s)))  # 8 ms
+    drag = gain_fit.drag_1_s[0]
+    for model in commanded_data.inner_models(pieces, gain_fit):
+        assert model.order == commanded.STABILITY_ORDER
+        # the stub-trained double-integrator law limit-cycled on this PX4 SIH (PX4_MEASURED.md): unstable here
+        assert commanded.closed_loop_radius(model, h, drag, (9.94, 10.94, 0.0, 0.0)) > 1.0
+        assert commanded.closed_loop_radius(model, h, drag, (4.0, 4.0, 0.0, 0.0)) < 1.0  # the PD it was collected with
 
 
 def test_the_yardstick_of_the_px4_profile_on_the_long_log(long_log_law):
