@@ -15,6 +15,7 @@ Two parts:
 
     python tools/px4_collect_default.py --seeds 0 1            # ~2 min per seed on 2 cores
     python tools/px4_collect_default.py --sweep 0.15,20,1,6 0.15,20,0.5,10
+    python tools/px4_collect_default.py --sweep 0.2,20,1,7 --thrust-modulation 0.064   # the down axis explored alike
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ from ddpi_mav.stubproc import stub_process  # noqa: E402
 PROFILE_TOML = '[vehicle]\nprofile = "px4"\n'
 
 
-def sweep(spec: str) -> dict[str, Any]:
-    """``AMP,COUNT,LO,HI``: learned gains vs K* (delay-free projection) on the noise-free linear model, per row."""
+def sweep(spec: str, thrust_modulation: float = 0.0) -> dict[str, Any]:
+    """``AMP,COUNT,LO,HI``: learned gains vs K* (delay-free projection) on the noise-free linear model, per row;
+    ``thrust_modulation``: the thrust's relative RMS change by a down-axis exploration."""
     from sitl_stub.params import VehicleParams
     from tools.px4_inner_loop import learner_on_exact_data
 
@@ -51,12 +53,14 @@ def sweep(spec: str) -> dict[str, Any]:
     rows = {}
     for row, axis in ((0, "north"), (1, "east")):
         try:
-            r = learner_on_exact_data(VehicleParams.for_profile("px4"), 60.0, amp, omega_rad_s=omega[row])
+            r = learner_on_exact_data(VehicleParams.for_profile("px4"), 60.0, amp, omega_rad_s=omega[row],
+                                      thrust_modulation=thrust_modulation)
             rows[axis] = {"K": np.round(r["learned"], 3).tolist(), "iterations": r["iterations"],
                           "relative_error": round(r["free"][1], 4)}
         except Exception as error:  # a refusal is a result here
             rows[axis] = {"refused": str(error)[:120]}
-    return {"exploration": spec, "rms_m_s2": round(amp * math.sqrt(count / 2), 3), **rows}
+    return {"exploration": spec, "rms_m_s2": round(amp * math.sqrt(count / 2), 3), "thrust_modulation": thrust_modulation,
+            **rows}
 
 
 def cli(args: list[str], timeout_s: float = 900.0) -> subprocess.CompletedProcess:
@@ -136,11 +140,13 @@ def main(argv: list[str]) -> int:
     p.add_argument("--fly-s", type=float, default=30.0)
     p.add_argument("--collect-flags", default="", help="extra collect flags, one string")
     p.add_argument("--sweep", nargs="*", metavar="AMP,COUNT,LO,HI", help="noise-free sweep instead of the CLI runs")
+    p.add_argument("--thrust-modulation", type=float, default=0.0,
+                   help="--sweep: the thrust's relative RMS change by a down-axis exploration (0.064: 0.2 m/s^2 per sine)")
     p.add_argument("--work-dir", default=None)
     a = p.parse_args(argv)
     if a.sweep is not None:
         for spec in a.sweep or ["0.02,20,0.5,10", "0.15,20,0.5,10", "0.15,20,1,6"]:
-            print(json.dumps(sweep(spec)), flush=True)
+            print(json.dumps(sweep(spec, a.thrust_modulation)), flush=True)
         return 0
     with tempfile.TemporaryDirectory(prefix="px4_collect_") as tmp:
         work = Path(a.work_dir or tmp)

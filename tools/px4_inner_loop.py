@@ -99,11 +99,13 @@ def both_routes(vehicle: VehicleParams, overrides: Mapping[str, float] | None = 
 
 
 def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0, amp: float = 0.02, seed: int = 0,
-                 omega_rad_s: np.ndarray | None = None):
+                 omega_rad_s: np.ndarray | None = None, thrust_modulation: float = 0.0):
     """``(t, X, U)`` of one horizontal axis on the higher-order linear plant (the lifted attitude loop, its dead
     time, drag), noise-free, under collect's PD behaviour policy (4, 4) with 20 sines of ``amp`` m/s^2 on the
     spiral's circle (2 m, 0.5 rad/s); sampled and commanded every tick (4 ms). ``omega_rad_s``: the sines'
-    frequencies (default 20 drawn uniformly in 0.5-10 rad/s with ``seed``)."""
+    frequencies (default 20 drawn uniformly in 0.5-10 rad/s with ``seed``). ``thrust_modulation``: the thrust's
+    relative RMS change by a down-axis exploration (20 sines in 1-7 rad/s): the acceleration is thrust x tilt, the
+    loop tracks the tilt the set-point asks for at the current thrust (docs/autopilot_loop.md section 10)."""
     from ddpi_mav.quad import commanded
     from ddpi_mav.quad.cascade import GRAVITY_M_S2 as g
 
@@ -114,18 +116,20 @@ def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0
     pv = np.array([0.0, 1.0])  # start on the reference's velocity (2 m x 0.5 rad/s), 0 m off
     z = np.zeros(loop.A.shape[0])
     X, U = np.zeros((n, commanded.WIDTH)), np.zeros((n, 3))
+    om_z = np.random.default_rng(seed + 100).uniform(1.0, 7.0, 20)
     for k in range(n):
         p_d, v_d, a_d = 2 * np.sin(w * t[k]), 2 * w * np.cos(w * t[k]), -2 * w * w * np.sin(w * t[k])
-        a, adot = g * loop.C @ z, g * loop.D @ z
+        m = 1.0 + thrust_modulation * np.sin(om_z * t[k]).sum() / np.sqrt(10.0)  # thrust / hover thrust
+        a, adot = g * m * loop.C @ z, g * m * loop.D @ z
         X[k, [0, 1, 6, 7, 12, 13]] = [pv[0] - p_d, pv[1] - v_d, a, adot, v_d, a_d]
         U[k, 0] = -4.0 * (pv[0] - p_d) - 4.0 * (pv[1] - v_d) + amp * np.sin(om * t[k]).sum()
         pv = pv + h * np.array([pv[1] + 0.5 * h * (a - drag * pv[1]), a - drag * pv[1]])
-        z = loop.A @ z + loop.B * (U[k, 0] / g)
+        z = loop.A @ z + loop.B * (U[k, 0] / (g * m))
     return t, X, U
 
 
 def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: float = 0.02,
-                          omega_rad_s: np.ndarray | None = None) -> dict[str, Any]:
+                          omega_rad_s: np.ndarray | None = None, thrust_modulation: float = 0.0) -> dict[str, Any]:
     """What policy iteration (least squares, no noise) learns on :func:`exact_flight` (the east axis's loop),
     against the yardstick's K* of both projections (``omega_rad_s``: the exploration's frequencies)."""
     from ddpi_mav.learn import Trajectory
@@ -133,7 +137,7 @@ def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: fl
 
     drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
     loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
-    t, X, U = exact_flight(loop, drag, seconds, amp, omega_rad_s=omega_rad_s)
+    t, X, U = exact_flight(loop, drag, seconds, amp, omega_rad_s=omega_rad_s, thrust_modulation=thrust_modulation)
     settings = loops.settings_with(loops.DEFAULTS["position"], estimator="ols")
     law = commanded_fit.fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0,
                                  lambda m: None)

@@ -14,13 +14,14 @@ HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along 
 
 @dataclass(frozen=True)
 class ExplorationDefaults:
-    """``sum_{m=1}^{count} pos_amp sin(w_m t)`` per axis on u_p (m/s^2), ``w_m ~ U(band_rad_s)``; ``att_amp`` on the
-    torques (normalised, ``--inner torque`` only)."""
+    """``sum_{m=1}^{count} pos_amp sin(w_m t)`` per axis on u_p (m/s^2), ``w_m ~ U(band_rad_s)``; ``down_amp`` on the
+    down axis (None: ``pos_amp``); ``att_amp`` on the torques (normalised, ``--inner torque`` only)."""
 
     pos_amp_m_s2: float
     count: int
     band_rad_s: tuple[float, float]
     att_amp: float = 0.0
+    down_amp_m_s2: float | None = None
 
     def rms_m_s2(self) -> float:
         """Expected RMS of the position exploration per axis, ``pos_amp sqrt(count / 2)`` (m/s^2)."""
@@ -39,8 +40,11 @@ TORQUE = ExplorationDefaults(pos_amp_m_s2=0.02, count=20, band_rad_s=(0.5, 10.0)
 #: attitude 1-3 deg) are ~5x TORQUE's exploration. 20 sines of 0.2 m/s^2 (0.63 m/s^2 RMS per axis; on the
 #: px4 profile tilt RMS ~9 deg, max ~25 deg: inside PX4's 45 deg and the companion's 35 deg default) in
 #: 1..7 rad/s: above the spiral (0.5 rad/s) and the estimate errors' band, below the attitude loop
-#: (~11 rad/s), where the learner's 2-state inner model fits it best (docs/autopilot_loop.md section 7).
-AUTOPILOT = ExplorationDefaults(pos_amp_m_s2=0.2, count=20, band_rad_s=(1.0, 7.0))
+#: (~11 rad/s), where the learner's 2-state inner model fits it best (docs/autopilot_loop.md section 8). The down
+#: axis keeps TORQUE's 0.02 m/s^2: its exploration moves the thrust, and the horizontal acceleration is thrust x tilt,
+#: so 0.63 m/s^2 RMS on it (6.4 % of the hover thrust) makes the attitude loop's response time-varying
+#: (docs/autopilot_loop.md section 10).
+AUTOPILOT = ExplorationDefaults(pos_amp_m_s2=0.2, count=20, band_rad_s=(1.0, 7.0), down_amp_m_s2=0.02)
 DEFAULTS = {"torque": TORQUE, "autopilot": AUTOPILOT}
 #: the torque path's values under their former names (the demo and tests use them)
 EXPLORE_POS_AMP_M_S2 = TORQUE.pos_amp_m_s2
@@ -60,6 +64,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                   "(defaults depend on --inner)")
     g.add_argument("--explore-pos-amp", type=options.non_negative, default=None,
                    help=f"per-sine amplitude on u_p, m/s^2 (default: {_by_inner('pos_amp_m_s2')})")
+    g.add_argument("--explore-down-amp", type=options.non_negative, default=None,
+                   help="per-sine amplitude on the down axis of u_p, m/s^2 (default: "
+                        + ", ".join(f"{i} {'as --explore-pos-amp' if d.down_amp_m_s2 is None else d.down_amp_m_s2}"
+                                    for i, d in DEFAULTS.items()) + "; the down axis moves the thrust, which "
+                        "modulates the horizontal response through the attitude loop)")
     g.add_argument("--explore-att-amp", type=options.non_negative, default=TORQUE.att_amp,
                    help=f"per-sine amplitude on the torques (--inner torque), normalised (default {TORQUE.att_amp})")
     g.add_argument("--explore-count", type=int, default=None, help=f"sines per axis (default: {_by_inner('count')})")
@@ -73,9 +82,11 @@ def exploration_from_args(args: argparse.Namespace):
     """The exploration of ``args``: flags given override the defaults of ``args.inner``."""
     d = DEFAULTS[args.inner]
     pick = (lambda value, default: default if value is None else value)  # noqa: E731
-    return make_exploration(pick(args.explore_pos_amp, d.pos_amp_m_s2), args.explore_att_amp,
-                            pick(args.explore_count, d.count), tuple(pick(args.explore_band_rad_s, d.band_rad_s)),
-                            args.seed)
+    pos_amp = pick(args.explore_pos_amp, d.pos_amp_m_s2)
+    down_amp = None if d.down_amp_m_s2 is None else min(d.down_amp_m_s2, pos_amp)  # at most the default
+    return make_exploration(pos_amp, args.explore_att_amp, pick(args.explore_count, d.count),
+                            tuple(pick(args.explore_band_rad_s, d.band_rad_s)), args.seed,
+                            down_amp=pick(args.explore_down_amp, down_amp))
 
 
 def run(args: argparse.Namespace) -> int:

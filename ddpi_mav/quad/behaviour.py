@@ -128,47 +128,54 @@ class BehaviourPolicy:
 
 @dataclass(frozen=True)
 class SumOfSines:
-    """Per-axis exploration ``sum_{m=1}^{count} amplitude * sin(w_m t)``, ``w_m ~ U(band)`` (rad/s).
+    """Per-axis exploration ``sum_{m=1}^{count} amplitude_i * sin(w_m t)``, ``w_m ~ U(band)`` (rad/s).
 
-    Frequencies are drawn once from ``numpy.random.default_rng(seed)`` (independently per
-    axis); the signal is zero at ``t = 0``. Its RMS per axis is about ``amplitude * sqrt(count / 2)``.
+    ``amplitude``: one value for every axis or one per axis (``dim``). Frequencies are drawn once from
+    ``numpy.random.default_rng(seed)`` (independently per axis); the signal is zero at ``t = 0``. Its RMS per
+    axis is about ``amplitude_i * sqrt(count / 2)``.
     """
 
-    amplitude: float
+    amplitude: float | tuple[float, ...]
     count: int
     band_rad_s: Pair = (0.5, 20.0)
     seed: int = 0
     dim: int = 3
     omega_rad_s: FloatArray = field(init=False, repr=False, compare=False)
+    amplitudes: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         lo, hi = self.band_rad_s
-        if self.amplitude < 0 or self.count < 0:
+        amps = np.asarray(self.amplitude, float)
+        if amps.ndim > 1 or (amps.ndim == 1 and amps.shape[0] != self.dim):
+            raise ConfigError(f"exploration amplitude must be one value or {self.dim}, got {self.amplitude}")
+        if np.any(amps < 0) or self.count < 0:
             raise ConfigError(f"exploration amplitude and count must be >= 0, got {self.amplitude}, {self.count}")
         if not 0 <= lo <= hi:
             raise ConfigError(f"exploration band must satisfy 0 <= low <= high, got {self.band_rad_s} rad/s")
         omega = np.random.default_rng(self.seed).uniform(lo, hi, size=(self.dim, self.count))
         object.__setattr__(self, "omega_rad_s", omega)
+        object.__setattr__(self, "amplitudes", np.broadcast_to(amps, (self.dim,)).copy())
 
     def __call__(self, t_s: ArrayLike) -> FloatArray:
         """Signal values, shape ``t.shape + (dim,)``."""
         t = np.asarray(t_s, dtype=float)
         phase = t[..., None, None] * self.omega_rad_s  # (..., dim, count)
-        return self.amplitude * np.sin(phase).sum(axis=-1)
+        return self.amplitudes * np.sin(phase).sum(axis=-1)
 
     def derivative(self, t_s: ArrayLike) -> FloatArray:
         """Time derivative of the signal, shape ``t.shape + (dim,)``."""
         t = np.asarray(t_s, dtype=float)
-        return self.amplitude * (self.omega_rad_s * np.cos(t[..., None, None] * self.omega_rad_s)).sum(axis=-1)
+        return self.amplitudes * (self.omega_rad_s * np.cos(t[..., None, None] * self.omega_rad_s)).sum(axis=-1)
 
-    def rms(self) -> float:
-        """Expected RMS per axis, ``amplitude * sqrt(count / 2)``."""
-        return float(self.amplitude * np.sqrt(self.count / 2.0))
+    def rms(self) -> float | FloatArray:
+        """Expected RMS per axis, ``amplitude * sqrt(count / 2)`` (per axis when the amplitudes differ)."""
+        out = self.amplitudes * np.sqrt(self.count / 2.0)
+        return float(out[0]) if np.ndim(self.amplitude) == 0 else out
 
     def describe(self) -> dict:
         return {
             "form": "sum a sin(w_m t)",
-            "amplitude": self.amplitude,
+            "amplitude": self.amplitude if np.ndim(self.amplitude) == 0 else [float(a) for a in self.amplitudes],
             "count": self.count,
             "band_rad_s": list(self.band_rad_s),
             "seed": self.seed,
@@ -197,10 +204,14 @@ class Exploration:
 
 
 def make_exploration(
-    pos_amp: float, att_amp: float, count: int, band_rad_s: Pair, seed: int, att_count: int | None = None
+    pos_amp: float, att_amp: float, count: int, band_rad_s: Pair, seed: int, att_count: int | None = None,
+    down_amp: float | None = None,
 ) -> Exploration:
-    """Exploration with independent, seeded frequencies per loop (seeds ``seed`` and ``seed + 1``)."""
-    pos = SumOfSines(pos_amp, count, band_rad_s, seed) if pos_amp > 0 and count > 0 else None
+    """Exploration with independent, seeded frequencies per loop (seeds ``seed`` and ``seed + 1``); ``down_amp``:
+    the per-sine amplitude on the down axis when it differs from ``pos_amp`` (north and east)."""
+    amp: float | tuple[float, ...] = pos_amp if down_amp is None else (pos_amp, pos_amp, down_amp)
+    on = (pos_amp > 0 or (down_amp or 0.0) > 0) and count > 0
+    pos = SumOfSines(amp, count, band_rad_s, seed) if on else None
     n_att = count if att_count is None else att_count
     att = SumOfSines(att_amp, n_att, band_rad_s, seed + 1) if att_amp > 0 and n_att > 0 else None
     return Exploration(pos, att)

@@ -31,12 +31,15 @@ def power_band(signal: np.ndarray, dt_s: float, lo: float, hi: float) -> float:
 def test_autopilot_default_is_larger_and_between_the_spiral_and_the_attitude_loop():
     e = exploration("--inner", "autopilot")
     d = collect_cmd.AUTOPILOT
-    assert e.position.count == d.count and e.position.amplitude == d.pos_amp_m_s2
+    assert e.position.count == d.count and e.position.amplitude == (d.pos_amp_m_s2, d.pos_amp_m_s2, d.down_amp_m_s2)
     t = np.arange(0.0, 60.0, 0.01)  # one default collect at 100 Hz
     u = e.position(t)
     rms = np.sqrt(np.mean(u**2, axis=0))
-    np.testing.assert_allclose(rms, d.rms_m_s2(), rtol=0.25)
-    assert rms.min() > 5 * collect_cmd.TORQUE.rms_m_s2()  # ~5x the estimate errors' share, not the ideal stub's
+    np.testing.assert_allclose(rms[:2], d.rms_m_s2(), rtol=0.25)
+    assert rms[:2].min() > 5 * collect_cmd.TORQUE.rms_m_s2()  # ~5x the estimate errors' share, not the ideal stub's
+    # the down axis keeps the ideal stub's size: its thrust changes modulate the horizontal response
+    np.testing.assert_allclose(rms[2], collect_cmd.TORQUE.rms_m_s2(), rtol=0.25)
+    assert rms[2] / 9.80665 < 0.01  # < 1 % of the hover thrust
     for axis in range(3):  # the power sits above the spiral's rate and below the attitude loop's bandwidth
         assert power_band(u[:, axis], 0.01, 2 * SPIRAL_RATE_RAD_S, PX4_ATTITUDE_WN_RAD_S / 1.5) > 0.97
     # the tilt the exploration alone asks for stays inside the companion's 35 deg default (PX4: 45 deg)
@@ -56,6 +59,9 @@ def test_torque_default_and_the_demo_keep_the_ideal_stub_values():
 def test_flags_override_the_defaults_of_either_inner_mode(inner):
     e = exploration("--inner", inner, "--explore-pos-amp", "0.35", "--explore-count", "8",
                     "--explore-band-rad-s", "2,3", "--seed", "4")
-    assert (e.position.amplitude, e.position.count, e.position.band_rad_s, e.position.seed) == (0.35, 8, (2.0, 3.0), 4)
+    amp = 0.35 if inner == "torque" else (0.35, 0.35, collect_cmd.AUTOPILOT.down_amp_m_s2)
+    assert (e.position.amplitude, e.position.count, e.position.band_rad_s, e.position.seed) == (amp, 8, (2.0, 3.0), 4)
+    down = exploration("--inner", inner, "--explore-pos-amp", "0.1", "--explore-down-amp", "0.05").position
+    np.testing.assert_array_equal(down.amplitudes, (0.1, 0.1, 0.05))
     assert np.all((e.position.omega_rad_s >= 2.0) & (e.position.omega_rad_s <= 3.0))
     assert exploration("--inner", inner, "--explore-pos-amp", "0").position is None
