@@ -67,8 +67,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--explore-down-amp", type=options.non_negative, default=None,
                    help="per-sine amplitude on the down axis of u_p, m/s^2 (default: "
                         + ", ".join(f"{i} {'as --explore-pos-amp' if d.down_amp_m_s2 is None else d.down_amp_m_s2}"
-                                    for i, d in DEFAULTS.items()) + "; the down axis moves the thrust, which "
-                        "modulates the horizontal response through the attitude loop)")
+                                    for i, d in DEFAULTS.items()) + "; as --explore-pos-amp when that is given. The "
+                        "down axis moves the thrust, which modulates the horizontal response through the attitude loop)")
     g.add_argument("--explore-att-amp", type=options.non_negative, default=TORQUE.att_amp,
                    help=f"per-sine amplitude on the torques (--inner torque), normalised (default {TORQUE.att_amp})")
     g.add_argument("--explore-count", type=int, default=None, help=f"sines per axis (default: {_by_inner('count')})")
@@ -83,7 +83,7 @@ def exploration_from_args(args: argparse.Namespace):
     d = DEFAULTS[args.inner]
     pick = (lambda value, default: default if value is None else value)  # noqa: E731
     pos_amp = pick(args.explore_pos_amp, d.pos_amp_m_s2)
-    down_amp = None if d.down_amp_m_s2 is None else min(d.down_amp_m_s2, pos_amp)  # at most the default
+    down_amp = d.down_amp_m_s2 if args.explore_pos_amp is None else None  # a given --explore-pos-amp: every axis
     return make_exploration(pos_amp, args.explore_att_amp, pick(args.explore_count, d.count),
                             tuple(pick(args.explore_band_rad_s, d.band_rad_s)), args.seed,
                             down_amp=pick(args.explore_down_amp, down_amp))
