@@ -118,7 +118,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--consistent-data", choices=("auto", "on", "off"), default=None,
                    help="commanded formulation: make the data consistent (errors integrated from the realised acceleration, "
                         "horizontal data high-passed); auto (default): when the exploration is smaller than the estimates' "
-                        "inconsistency (docs/autopilot_loop.md section 6)")
+                        "inconsistency or lies wholly above the high-pass (docs/autopilot_loop.md section 6)")
     g.add_argument("--observer-rad-s", type=_non_negative, default=None, metavar="W",
                    help="consistent data: follow the estimates below W rad/s (default 0.2)")
     g.add_argument("--highpass-rad-s", type=_non_negative, default=None, metavar="W",

@@ -88,8 +88,11 @@ def commanded_accel(thrust_sp: ArrayLike, q_sp_wxyz: ArrayLike, accel_per_thrust
 DELAY_CANDIDATES_S = np.arange(0.0, 0.1501, 0.004)
 
 
-def _arx_rows(a: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
-    return np.stack([a[1:-1], a[:-2], u[1:], u[:-1], np.ones(len(a) - 2)], axis=-1), a[2:]
+def _rows(a: FloatArray, u: FloatArray, order: int, delay_steps: int) -> tuple[FloatArray, FloatArray]:
+    """Regressors and targets of ``a[k] = sum_i c_i a[k-i] + sum_j b_j u[k-1-D-j] + c0`` (ARX(order, order))."""
+    k = np.arange(max(order, delay_steps + order), len(a))
+    cols = [a[k - i] for i in range(1, order + 1)] + [u[k - 1 - delay_steps - j] for j in range(order)]
+    return np.stack(cols + [np.ones(len(k))], axis=-1), a[k]
 
 
 def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
@@ -98,7 +101,7 @@ def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
     ``a`` (N,) the realised acceleration at the samples, ``u`` (N-1,) the commanded one held over each
     interval (shifted by a candidate dead time): the shift that explains ``a`` best is the dead time.
     """
-    A, y = _arx_rows(a, u)
+    A, y = _rows(a, u, 2, 0)
     theta = np.linalg.lstsq(A, y, rcond=None)[0]
     return float(np.linalg.norm(A @ theta - y) / max(np.linalg.norm(y - y.mean()), 1e-300))
 
@@ -128,12 +131,6 @@ class InnerModel:
         z = np.exp(1j * np.asarray(w_rad_s, float) * h_s)
         num = sum(th[n + j] * z ** (-(1 + self.delay_steps + j)) for j in range(n))
         return num / (1.0 - sum(th[i - 1] * z ** (-i) for i in range(1, n + 1)))
-
-
-def _rows(a: FloatArray, u: FloatArray, order: int, delay_steps: int) -> tuple[FloatArray, FloatArray]:
-    k = np.arange(max(order, delay_steps + order), len(a))
-    cols = [a[k - i] for i in range(1, order + 1)] + [u[k - 1 - delay_steps - j] for j in range(order)]
-    return np.stack(cols + [np.ones(len(k))], axis=-1), a[k]
 
 
 def fit_inner_model(pairs: list[tuple[FloatArray, FloatArray]], order: int = STABILITY_ORDER,
