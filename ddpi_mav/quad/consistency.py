@@ -27,10 +27,13 @@ from scipy.signal import butter, sosfiltfilt
 FloatArray = NDArray[np.float64]
 #: Butterworth order of the high-pass (forward-backward: 4th-order magnitude, zero phase)
 HIGHPASS_ORDER = 2
-#: samples this many time constants (1 / cutoff) from each segment end are dropped after the high-pass (the
-#: transient of the odd padding has decayed to ~7 % of the signal by then, to 0.7 % after 5; on the PX4 logs
-#: 5 and 8 gave laws just unstable on the identified inner loop, 2 the stable ones of docs/autopilot_loop.md §6)
-EDGE_TIME_CONSTANTS = 2.0
+#: samples this many time constants (1 / cutoff) from each segment end are dropped after the high-pass. The odd
+#: padding's transient scales with what the filter removes, so it is worst on the reference: a 1 m/s, 0.5 rad/s
+#: circle keeps 5.9 % (0.059 m/s) through a 1 rad/s high-pass, and its filtered velocity is off by 0.054 m/s 2 s from
+#: an end, 0.028 at 3 s, 0.008 at 4 s, 0.001 at 5 s (tests/unit/quad/test_consistency.py). At 2 (the former value,
+#: chosen under the ARX(2, 2) stability check) the profile's 60 s collects took 7-21 iterations with the
+#: feed-forward 6-29 % off; at 4, 6-8 iterations and 3-15 % (docs/autopilot_loop.md section 11)
+EDGE_TIME_CONSTANTS = 4.0
 
 
 def consistent_errors(t_s: ArrayLike, e_p: ArrayLike, e_v: ArrayLike, a: ArrayLike, v_d: ArrayLike, a_d: ArrayLike,

@@ -39,12 +39,24 @@ def test_highpass_commutes_with_the_axis_dynamics_and_removes_constants():
     X = np.stack([e_p, e_v, a, v_d, a_d], axis=1)
     F = consistency.highpass_zero_phase(T, X, 1.0)
     keep = consistency.edge_trim(T, 1.0)
-    inner = (T > 10.0) & (T < 30.0)  # the padding's transient has decayed (edge_trim keeps it to ~7 %)
+    inner = (T > 10.0) & (T < 30.0)  # the padding's transient has decayed
     resid = np.gradient(F[:, 1], H) - (F[:, 2] + 1.0 * (-F[:, 1] - F[:, 3]) - F[:, 4])  # e_v' = a - d v - a_d, filtered
     assert np.sqrt(np.mean(resid[inner] ** 2)) < 2e-3 * np.sqrt(np.mean(F[inner, 2] ** 2))
     assert np.sqrt(np.mean(resid[keep] ** 2)) < 0.1 * np.sqrt(np.mean(F[keep, 2] ** 2))
     assert abs(consistency.highpass_zero_phase(T, np.full(len(T), 3.0), 1.0)).max() < 1e-6
-    assert keep[0] == keep[-1] == False and keep.sum() > 0.8 * len(T)  # noqa: E712
+    margin = consistency.EDGE_TIME_CONSTANTS / 1.0
+    assert np.array_equal(keep, (T >= margin) & (T <= T[-1] - margin))
+
+
+def test_edge_trim_drops_the_padding_transient_of_a_slow_reference():
+    """A 1 m/s circle at 0.5 rad/s keeps |H|^2 = 1/17 through the 1 rad/s high-pass; on the kept samples the filtered
+    velocity is that steady state to 15 % of its amplitude whatever the phase (2 time constants: off by ~100 %)."""
+    w, g = 0.5, 0.5**4 / (1.0 + 0.5**4)
+    keep = consistency.edge_trim(T, 1.0)
+    for phase in np.linspace(0.0, np.pi, 7):
+        v_d = np.cos(w * T + phase)
+        off = np.abs(consistency.highpass_zero_phase(T, v_d, 1.0) - g * v_d)[keep]
+        assert off.max() < 0.15 * g, (phase, off.max() / g)
 
 
 def _piece(rms: float, band: tuple[float, float] | None):
