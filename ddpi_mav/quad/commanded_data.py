@@ -202,9 +202,8 @@ def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings
     if any(c.exploration is None for c in pieces):
         say("position loop: the log holds no exploration signal: lagged-window instruments")
         return trajs, {"kind": "lagged", "reason": "no exploration logged"}
-    taus = instruments.taus_for(settings.highpass_rad_s if settings.consistent_data == "on" else 0.0)
-    bank = [instruments.regressors(t.t, c.exploration[np.searchsorted(c.piece.t_s, t.t)], delay_s, taus)
-            for t, c in zip(trajs, pieces)]
+    highpass = settings.highpass_rad_s if settings.consistent_data == "on" else 0.0
+    bank = [instruments.highpassed_regressors(c.piece.t_s, c.exploration, delay_s, highpass, t.t) for t, c in zip(trajs, pieces)]
     out, r2 = instruments.with_proxies(trajs, bank, list(range(12)))
     names = [commanded.STATE_NAMES[j] for j in range(12)] + ["u_n", "u_e", "u_d"]
     shown = {n: float(v) for n, v in zip(names, r2) if n[-1] != "d" and not n.startswith(("e_pd", "e_vd", "a_d", "adot_d"))}

@@ -10,7 +10,7 @@ correlates with them (measured on the PX4 logs: reference-driven instruments giv
 inner-loop gains on north and east). The first stage regresses the measured error and inner states
 and the input on a bank of causal linear filters of the exploration (first- and second-order
 low-passes, time constants :data:`TAUS_S`, also of the exploration delayed by the inner loop's dead
-time); the fitted values are the proxies (:class:`~ddpi_mav.learn.moments.Trajectory`
+time; high-passed like the data when the data are); the fitted values are the proxies (:class:`~ddpi_mav.learn.moments.Trajectory`
 ``instrument_X`` / ``instrument_u``; the exact reference is kept), whose window moments are the
 instruments of two-stage least squares: consistent whatever the colour of the estimate errors, as
 long as they are independent of the exploration.
@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.quad.consistency import highpass_zero_phase
 
 FloatArray = NDArray[np.float64]
 
@@ -57,19 +58,25 @@ def lowpass_bank(t: FloatArray, signals: FloatArray, taus_s: tuple[float, ...] =
     return np.hstack(cols)
 
 
-def taus_for(highpass_rad_s: float) -> tuple[float, ...]:
-    """The bank's time constants for data high-passed at ``highpass_rad_s`` (0: all of :data:`TAUS_S`): those below
-    ``0.5 / highpass_rad_s`` (slower filters mostly fit the removed band; on the PX4 logs at 1 rad/s the bank
-    0.03-0.2 s trained all three, 0.03-0.5 s lost collect.mcap's east axis, docs/autopilot_loop.md section 6)."""
-    return TAUS_S if highpass_rad_s <= 0 else tuple(tau for tau in TAUS_S if tau < 0.5 / highpass_rad_s)
-
-
 def regressors(t: FloatArray, exploration: FloatArray, delay_s: float, taus_s: tuple[float, ...] = TAUS_S) -> FloatArray:
     """First-stage regressors on one segment: a constant and the filter bank (time constants ``taus_s``) of the
     exploration (N, e) and of the exploration delayed by ``delay_s`` (held)."""
     delayed = held(t + delay_s, exploration, t) if delay_s > 0 else exploration
     signals = np.hstack([exploration, delayed])
     return np.hstack([np.ones((len(t), 1)), lowpass_bank(t, signals, taus_s)])
+
+
+def highpassed_regressors(t: FloatArray, exploration: FloatArray, delay_s: float, highpass_rad_s: float,
+                          kept: FloatArray) -> FloatArray:
+    """:func:`regressors` of a whole segment (samples ``t``) high-passed like the data
+    (:func:`ddpi_mav.quad.consistency.highpass_zero_phase`, the constant kept), at the samples ``kept`` (a subset of
+    ``t``: those the edge trim left). Filtered alike, the first stage relates the data's band to the exploration's,
+    and the slow filters of the bank (to 3 s) no longer fit the band the high-pass removed: on the profile's 60 s
+    collects the share of ``e_pe`` they explain goes from 0.38-0.44 to 0.76-0.88 (docs/autopilot_loop.md section 11)."""
+    bank = regressors(t, exploration, delay_s)
+    if highpass_rad_s > 0:
+        bank[:, 1:] = highpass_zero_phase(t, bank[:, 1:], highpass_rad_s)
+    return bank[np.searchsorted(t, kept)]
 
 
 def with_proxies(trajs: list[Trajectory], bank: list[FloatArray], columns: list[int]) -> tuple[list[Trajectory], FloatArray]:
