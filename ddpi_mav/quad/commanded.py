@@ -109,8 +109,10 @@ def delay_fit_residual(t: FloatArray, a: FloatArray, u: FloatArray) -> float:
 #: order of the inner-loop model the stability check identifies (ARX(n, n), docs/autopilot_loop.md section 9). On a 60 s
 #: profile collect against the profile's linearised 10-state loop: ARX(2, 2) has 0.74 of gain at 15 rad/s where the
 #: loop has 0.65, calls the model optimum unstable (radius 1.037 per 8 ms; truth 0.99207) and the stub-trained
-#: double-integrator law stable (0.996; truth 1.0037); ARX(6, 6) gives 0.99204 and 1.0008
-STABILITY_ORDER = 6
+#: double-integrator law stable (0.996; truth 1.0037). ARX(6, 6) per axis called the optimum unstable through a
+#: 25-30 rad/s mode on 6 of 8 logs (1.001-1.015: estimate noise lifts its gain there, 0.64 at 20 rad/s against 0.33
+#: noise-free); ARX(8, 8) pooled over both axes (:func:`fit_axis_models`, section 11) calls it stable on all 8
+STABILITY_ORDER = 8
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,25 @@ def fit_inner_model(pairs: list[tuple[FloatArray, FloatArray]], order: int = STA
             best = InnerModel(order, D, theta, res)
     assert best is not None
     return best
+
+
+#: the horizontal axes share one inner-loop model when their own ones differ by less than this (relative frequency
+#: response at :data:`AGREEMENT_RAD_S`; measured on the profile's collects and the PX4 logs: at most 0.08)
+POOL_TOLERANCE = 0.15
+AGREEMENT_RAD_S = np.array([2.0, 4.0, 6.0, 8.0, 10.0])
+
+
+def fit_axis_models(pairs_by_axis: list[list[tuple[FloatArray, FloatArray]]], h_s: float) -> list[InnerModel]:
+    """One :class:`InnerModel` per axis (:func:`fit_inner_model` on its ``(a, u)`` pieces): a single model fitted to
+    all axes' data when the axes' own models agree within :data:`POOL_TOLERANCE` at 2-10 rad/s (a quadrotor's roll
+    and pitch loops; twice the data halves the estimate noise's share of the fit), else each axis's own."""
+    own = [fit_inner_model(pairs) for pairs in pairs_by_axis]
+    g = np.array([m.response(AGREEMENT_RAD_S, h_s) for m in own])
+    spread = np.abs(g[:, None, :] - g[None, :, :])  # every pair of axes, every frequency
+    if float(np.max(spread / np.maximum(np.abs(g).mean(axis=0), 1e-9))) >= POOL_TOLERANCE:
+        return own
+    shared = fit_inner_model([p for pairs in pairs_by_axis for p in pairs])
+    return [shared] * len(own)
 
 
 def closed_loop_radius(model: InnerModel, h_s: float, drag_1_s: float, gains: ArrayLike) -> float:

@@ -94,12 +94,14 @@ def estimate_delay(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tupl
 
 
 def inner_models(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> list[commanded.InnerModel]:
-    """Per horizontal axis the inner loop the stability check uses (:func:`ddpi_mav.quad.commanded.fit_inner_model`,
-    ARX of :data:`~ddpi_mav.quad.commanded.STABILITY_ORDER` at its own best dead time), from the unshifted input."""
+    """Per horizontal axis the inner loop the stability check uses (:func:`ddpi_mav.quad.commanded.fit_axis_models`:
+    ARX of :data:`~ddpi_mav.quad.commanded.STABILITY_ORDER`, shared by the axes when they agree), from the unshifted
+    input."""
     k = gain.accel_per_thrust_m_s2
     inner = [commanded.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
     inputs = [_commanded_inputs(c, k, 0.0) for c in pieces]
-    return [commanded.fit_inner_model([(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)]) for ax in commanded.HORIZONTAL]
+    h = float(np.median(np.concatenate([np.diff(c.piece.t_s) for c in pieces])))
+    return commanded.fit_axis_models([[(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)] for ax in commanded.HORIZONTAL], h)
 
 
 def commanded_trajectories(pieces: list[CommandedPiece], gain: loops.ThrustGain, delay_s: float = 0.0) -> list[Trajectory]:

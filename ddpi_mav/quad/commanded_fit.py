@@ -125,7 +125,10 @@ def check_stability(law: ControlLaw, models: list[commanded.InnerModel], h_s: fl
                 f"is not stable on the inner loop identified from the data (ARX({model.order}, {model.order}), dead time "
                 f"{model.delay_steps * h_s * 1000:.0f} ms, {h_s * 1000:.0f} ms samples): spectral radius {radii[AXES[axis]]:.5f} "
                 f">= 1; the data do not determine the inner-state gains well enough ({EXPLORATION_HINT})")
-    say("position loop: closed loop on the inner loop identified from the data (ARX, order and dead time "
-        + ", ".join(f"{AXES[ax]} {m.order} / {m.delay_steps * h_s * 1000:.0f} ms" for ax, m in zip(commanded.HORIZONTAL, models))
-        + "): spectral radius " + ", ".join(f"{a} {r:.5f}" for a, r in radii.items()) + " (< 1: stable)")
+    shared = all(m is models[0] for m in models)
+    which = (f"one for north and east, their own ones alike: ARX({models[0].order}, {models[0].order}), dead time "
+             f"{models[0].delay_steps * h_s * 1000:.0f} ms" if shared else "ARX, order and dead time " + ", ".join(
+                 f"{AXES[ax]} {m.order} / {m.delay_steps * h_s * 1000:.0f} ms" for ax, m in zip(commanded.HORIZONTAL, models)))
+    say(f"position loop: closed loop on the inner loop identified from the data ({which}): spectral radius "
+        + ", ".join(f"{a} {r:.5f}" for a, r in radii.items()) + " (< 1: stable)")
     return radii

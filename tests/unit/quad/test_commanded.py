@@ -178,3 +178,32 @@ def test_the_inner_model_fit_recovers_an_exact_plant_and_its_dead_time():
     w = np.array([1.0, 5.0, 11.0, 20.0])
     expected = WN**2 / ((1j * w) ** 2 + 2 * ZETA * WN * 1j * w + WN**2) * np.exp(-1j * w * h * (delay + 0.5))
     np.testing.assert_allclose(model.response(w, h), expected, rtol=2e-2)  # ZOH: half a sample of extra lag
+
+
+def _simulated_axis(wn: float, delay: int, seed: int, h: float = 0.008, n: int = 4000, noise: float = 0.0):
+    """(a, u) of wn^2 / (s^2 + 2 zeta wn s + wn^2) (ZOH), ``delay`` samples late, driven by a random input; white
+    measurement noise of ``noise`` (m/s^2) on ``a``."""
+    from scipy.signal import cont2discrete, lfilter
+
+    num, den, _ = cont2discrete(([wn**2], [1.0, 2 * ZETA * wn, wn**2]), h, method="zoh")
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=n)
+    a = lfilter(np.concatenate([np.zeros(1 + delay), np.ravel(num)[-2:]]), np.ravel(den), np.concatenate([u, u[-1:]]))
+    return a + noise * rng.normal(size=n + 1), u
+
+
+def test_alike_axes_share_one_inner_model_and_unlike_ones_keep_their_own():
+    """Roll and pitch loops alike (same plant, independent inputs and noise): one model fitted to both axes' data, whose
+    response is the plant's; a pitch loop half as fast: each axis keeps its own model and dead time. (Least squares:
+    noise of 1 % of the acceleration's RMS here; at 10 % the response is 16 % low at 10 rad/s, section 9's bias.)"""
+    h = 0.008
+    north, east = _simulated_axis(WN, 5, 1, noise=0.002), _simulated_axis(WN, 5, 2, noise=0.002)
+    shared = commanded.fit_axis_models([[north], [east]], h)
+    assert shared[0] is shared[1] and shared[0].order == commanded.STABILITY_ORDER
+    w = np.array([2.0, 6.0, 10.0])
+    plant = WN**2 / ((1j * w) ** 2 + 2 * ZETA * WN * 1j * w + WN**2) * np.exp(-1j * w * h * 5.5)
+    np.testing.assert_allclose(shared[0].response(w, h), plant, rtol=5e-2)
+    slow = _simulated_axis(WN / 2, 8, 3, noise=0.002)
+    own = commanded.fit_axis_models([[north], [slow]], h)
+    assert own[0] is not own[1]
+    assert (own[0].delay_steps, own[1].delay_steps) == (5, 8)
