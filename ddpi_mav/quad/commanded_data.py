@@ -152,12 +152,18 @@ def wants_consistent(pieces: list[CommandedPiece], gain: loops.ThrustGain, mode:
 HORIZONTAL_COLUMNS = [0, 1, 2, 3, 6, 7, 8, 9, 12, 13, 14, 15]
 
 
-def consistent(trajs: list[Trajectory], gain: loops.ThrustGain, observer_rad_s: float, highpass_rad_s: float) -> list[Trajectory]:
+def consistent(trajs: list[Trajectory], gain: loops.ThrustGain, observer_rad_s: float,
+               highpass_rad_s: float) -> tuple[list[Trajectory], list[int]]:
     """The trajectories with the errors made consistent with the realised acceleration (the vertical's: its input)
     (:func:`ddpi_mav.quad.consistency.consistent_errors` at ``observer_rad_s``), then their states and inputs
-    high-passed at ``highpass_rad_s`` (zero phase; edge transients dropped); 0 switches either off."""
-    out = []
-    for tr in trajs:
+    high-passed at ``highpass_rad_s`` (zero phase; edge transients dropped); 0 switches either off. Segments too short
+    to keep samples clear of the edges are left out: returns the others and their indices in ``trajs``; DataError when
+    none is long enough."""
+    out, kept = [], []
+    for i, tr in enumerate(trajs):
+        keep = np.flatnonzero(consistency.edge_trim(tr.t, highpass_rad_s))
+        if len(keep) < 3:
+            continue
         X = np.array(tr.X)
         for ax in commanded.HORIZONTAL:
             e, r = 2 * ax, 12 + 2 * ax
@@ -170,11 +176,14 @@ def consistent(trajs: list[Trajectory], gain: loops.ThrustGain, observer_rad_s: 
         if highpass_rad_s > 0:  # the horizontal axes (the vertical one keeps its realised input and constant)
             X[:, HORIZONTAL_COLUMNS] = consistency.highpass_zero_phase(tr.t, X[:, HORIZONTAL_COLUMNS], highpass_rad_s)
             u[:, :2] = consistency.highpass_zero_phase(tr.t[:-1], u[:, :2], highpass_rad_s)
-        keep = np.flatnonzero(consistency.edge_trim(tr.t, highpass_rad_s))
-        if len(keep) < 3:
-            raise DataError(f"a segment of {tr.duration_s:.1f} s is too short for the {highpass_rad_s:g} rad/s high-pass")
         out.append(Trajectory(tr.t[keep], X[keep], u[keep[0]:keep[-1]]))
-    return out
+        kept.append(i)
+    if not out:
+        longest = max(tr.duration_s for tr in trajs)
+        raise DataError(f"no tracking segment is long enough for the {highpass_rad_s:g} rad/s high-pass (longest "
+                        f"{longest:.1f} s; {2 * consistency.EDGE_TIME_CONSTANTS / highpass_rad_s:.0f} s of it are dropped "
+                        "at the ends): collect longer, or --consistent-data off")
+    return out, kept
 
 
 def inner_lag(pieces: list[CommandedPiece], gain: loops.ThrustGain) -> tuple[float, float, float]:

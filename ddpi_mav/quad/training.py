@@ -146,12 +146,17 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         settings = settings.resolved(commanded=True)
         shift = delay if settings.shift_dead_time else 0.0  # unshifted: the inner-state model absorbs the dead time
         trajs = commanded_data.commanded_trajectories(cpieces, gain, shift)
+        used = cpieces  # the stability check's inner model takes every segment, the law those the filter keeps
         if settings.consistent_data == "on":
-            trajs = commanded_data.consistent(trajs, gain, settings.observer_rad_s, settings.highpass_rad_s)
+            trajs, kept = commanded_data.consistent(trajs, gain, settings.observer_rad_s, settings.highpass_rad_s)
+            if len(kept) < len(cpieces):
+                say(f"position loop: {len(cpieces) - len(kept)} of {len(cpieces)} tracking segments too short for the "
+                    f"high-pass's edges, left out")
+            used = [cpieces[i] for i in kept]
             say(f"position loop: horizontal errors consistent with the realised acceleration above {settings.observer_rad_s:g} "
                 f"rad/s, states and inputs high-passed at {settings.highpass_rad_s:g} rad/s"
                 + (" (no constant input on north and east: the high-pass removes constants)" if settings.highpass_rad_s > 0 else ""))
-        trajs, first_stage = commanded_data.instrumented(trajs, cpieces, settings, delay, say)
+        trajs, first_stage = commanded_data.instrumented(trajs, used, settings, delay, say)
         law = fit_commanded(trajs, settings, gains, say)
         h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
         radii = check_stability(law, commanded_data.inner_models(cpieces, gain), h, gain.drag_1_s[0], say)

@@ -87,3 +87,27 @@ def test_consistent_data_auto_turns_on_for_weak_exploration_or_exploration_above
     assert wants_consistent([_piece(0.70, (1.0, 7.0))], gain, "off")[0] is False
     with pytest.raises(ConfigError):
         wants_consistent([_piece(0.70, (1.0, 7.0))], gain, "maybe")
+
+
+def test_segments_too_short_for_the_highpass_edges_are_left_out_and_none_is_an_error():
+    from types import SimpleNamespace
+
+    import pytest
+
+    from ddpi_mav.errors import DataError
+    from ddpi_mav.learn.moments import Trajectory
+    from ddpi_mav.quad.commanded_data import consistent
+
+    def segment(duration_s: float) -> Trajectory:
+        t = np.arange(0.0, duration_s, H)
+        X = np.zeros((len(t), 18))
+        X[:, 6] = 0.4 * np.sin(2.1 * t)  # a_n
+        return Trajectory(t, X, np.zeros((len(t) - 1, 3)))
+
+    gain = SimpleNamespace(drag_1_s=(1.0, 1.0), offset_m_s2=(0.0, 0.0, 0.0))
+    margin = consistency.EDGE_TIME_CONSTANTS / 1.0
+    short, long = segment(2 * margin - 1.0), segment(2 * margin + 10.0)
+    out, kept = consistent([short, long, short], gain, 0.2, 1.0)
+    assert kept == [1] and len(out) == 1 and out[0].t[0] >= margin and out[0].t[-1] <= long.t[-1] - margin
+    with pytest.raises(DataError, match="long enough"):
+        consistent([short], gain, 0.2, 1.0)
