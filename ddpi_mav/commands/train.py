@@ -124,6 +124,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--highpass-rad-s", type=_non_negative, default=None, metavar="W",
                    help="consistent data: zero-phase high-pass of the horizontal data at W rad/s (default 1; 0 = off; no "
                         "constant input is then learned on north and east)")
+    g.add_argument("--pool-horizontal", choices=("auto", "off"), default=None,
+                   help="commanded formulation: learn one law for north and east from both axes' data; auto (default): "
+                        "when their inner loops are alike, their costs equal and the data high-passed "
+                        "(docs/autopilot_loop.md section 12)")
     g.add_argument("--seed-settings", action="store_true",
                    help="start from the seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop)")
     g.add_argument("--attitude-structure", choices=("per-axis", "joint"), default=None,
@@ -151,7 +155,7 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
                                         smooth_hz=pick(args.smooth_hz), estimator=args.estimator, stride_s=args.stride_s,
                                         iv_lag_s=args.iv_lag_s, kinematic_hz=args.kinematic_hz,
                                         consistent_data=args.consistent_data, observer_rad_s=args.observer_rad_s,
-                                        highpass_rad_s=args.highpass_rad_s,
+                                        highpass_rad_s=args.highpass_rad_s, pool_horizontal=args.pool_horizontal,
                                         instruments=args.instruments,
                                         position_input=args.position_input,
                                         per_axis=per_axis if loop == "attitude" else None,

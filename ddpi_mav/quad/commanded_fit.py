@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ddpi_mav.errors import InsufficientExcitationError
+from ddpi_mav.errors import ConfigError, InsufficientExcitationError
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
 from ddpi_mav.learn.laws import ControlLaw
 from ddpi_mav.quad import commanded, loops
@@ -47,9 +47,10 @@ def _cost(settings: loops.LoopSettings, axis: int) -> np.ndarray:
     return Q
 
 
-def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis: int, say) -> ControlLaw:
+def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis: int, say,
+             label: str | None = None) -> ControlLaw:
     """The law of one axis (its input column only)."""
-    label = f"position/{AXES[axis]}"
+    label = label or f"position/{AXES[axis]}"
     settings = settings.resolved(commanded=True)
     X_all = np.concatenate([t.X for t in trajs])
     active, excluded = _active(X_all, commanded.axis_variables(axis))
@@ -98,11 +99,58 @@ def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.n
     return unique, out
 
 
-def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say) -> ControlLaw:
-    """The three axes, combined into one 18-state law (bases side by side)."""
+#: the permutation of ``X`` that puts east's variables in north's places and north's in east's
+SWAP_NE = np.arange(commanded.WIDTH)
+for _n, _e in ((0, 2), (1, 3), (6, 8), (7, 9), (12, 14), (13, 15)):
+    SWAP_NE[_n], SWAP_NE[_e] = _e, _n
+
+
+def _east_as_north(t: Trajectory) -> Trajectory:
+    """East's data in north's places (states, instruments and the two horizontal inputs swapped)."""
+    swap_u = lambda u: None if u is None else u[:, [1, 0, 2]]  # noqa: E731
+    return Trajectory(t.t, t.X[:, SWAP_NE], swap_u(t.u), None if t.instrument_X is None else t.instrument_X[:, SWAP_NE],
+                      swap_u(t.instrument_u))
+
+
+def _north_as_east(law: ControlLaw) -> ControlLaw:
+    """North's law acting on east's variables and input."""
+    W = np.zeros_like(law.actor_weights)
+    W[:, 1] = law.actor_weights[:, 0]
+    return replace(law, actor_exponents=law.actor_exponents[:, SWAP_NE], critic_exponents=law.critic_exponents[:, SWAP_NE],
+                   actor_weights=W)
+
+
+def pool_reason(settings: loops.LoopSettings, shared_inner_model: bool) -> str | None:
+    """Why north and east are not learned as one law (:func:`fit_commanded`), None when they are: the setting, inner
+    loops that differ (:func:`ddpi_mav.quad.commanded.fit_axis_models`), costs that differ, or data that keep
+    constants (each axis then learns its own constant input)."""
+    q_e, q_in, r = np.asarray(settings.Q_e, float), settings.q_inner, np.asarray(settings.R, float)
+    if settings.pool_horizontal not in ("auto", "off"):
+        raise ConfigError(f"pool_horizontal must be 'auto' or 'off', got {settings.pool_horizontal!r}")
+    if settings.pool_horizontal == "off":
+        return "--pool-horizontal off"
+    if not shared_inner_model:
+        return "their inner loops differ"
+    if not (np.array_equal(q_e[0:2], q_e[2:4]) and r[0] == r[1]):
+        return "their costs differ"
+    if not (settings.consistent_data == "on" and settings.highpass_rad_s > 0):
+        return "the data keep constants (each axis learns its own constant input)"
+    del q_in  # shared by construction: one pair for both axes
+    return None
+
+
+def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say, pooled: bool = False) -> ControlLaw:
+    """The three axes, combined into one 18-state law (bases side by side). ``pooled``: north and east are one law,
+    learned from both axes' data (east's mapped onto north's variables; twice the windows for the same unknowns)."""
     highpassed = settings.consistent_data == "on" and settings.highpass_rad_s > 0  # horizontal data without constants: no constant input there
-    parts = [fit_axis(trajs, replace(settings, offsets=settings.offsets and not (highpassed and axis in commanded.HORIZONTAL)),
-                      gains, axis, say) for axis in range(3)]
+    horizontal = replace(settings, offsets=settings.offsets and not highpassed)
+    if pooled:
+        north = fit_axis(list(trajs) + [_east_as_north(t) for t in trajs], horizontal, gains, 0, say,
+                         label="position/north+east")
+        parts = [north, _north_as_east(north), fit_axis(trajs, settings, gains, 2, say)]
+    else:
+        parts = [fit_axis(trajs, horizontal if axis in commanded.HORIZONTAL else settings, gains, axis, say)
+                 for axis in range(3)]
     law = _combine(parts, AXES, merge=_merge)
     offsets = [p.diagnostics["constant_input_m_s2"] for p in parts]
     say("position loop: learned constant input (offsets: bias, wind, hover-thrust error) "

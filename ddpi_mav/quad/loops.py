@@ -247,6 +247,7 @@ class LoopSettings:
     consistent_data: str = "auto"  # commanded formulation: "on", "off", "auto" (on when the exploration < the estimates' inconsistency)
     observer_rad_s: float = 0.2  # consistent data: errors integrated from the realised acceleration, estimates below this (rad/s)
     highpass_rad_s: float = 1.0  # consistent data: zero-phase high-pass of the horizontal states and inputs (rad/s; 0 = off)
+    pool_horizontal: str = "auto"  # commanded formulation: one north/east law from both axes' data ("auto": when alike; "off")
 
     def resolved(self, commanded: bool) -> LoopSettings:
         """Settings with ``estimator="auto"`` resolved: exogenous-instrument IV on ``commanded_window_s``
@@ -270,7 +271,8 @@ class LoopSettings:
                 "smooth_hz": self.smooth_hz, "q_inner": list(self.q_inner), "offsets": self.offsets,
                 "position_input": self.position_input, "kinematic_hz": self.kinematic_hz, "estimator": self.estimator, "stride_s": self.stride_s, "iv_lag_s": self.iv_lag_s,
                 "instruments": self.instruments, "shift_dead_time": self.shift_dead_time,
-                "consistent_data": self.consistent_data, "observer_rad_s": self.observer_rad_s, "highpass_rad_s": self.highpass_rad_s}
+                "consistent_data": self.consistent_data, "observer_rad_s": self.observer_rad_s, "highpass_rad_s": self.highpass_rad_s,
+                "pool_horizontal": self.pool_horizontal}
 
 
 #: the seed's settings (Q_e = 100 I6, R = I3, lambda = 0.01, quadratic critic, linear actor, 10 ms windows)

@@ -137,7 +137,7 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         f"{gain.residual_rms_m_s2:.2e} m/s^2 RMS over {gain.intervals} windows")
     gains = _behaviour("position", data)
     if autopilot:
-        from ddpi_mav.quad.commanded_fit import check_stability, fit_commanded
+        from ddpi_mav.quad.commanded_fit import check_stability, fit_commanded, pool_reason
 
         delay, fit = commanded_data.estimate_delay(cpieces, gain)
         say(f"position loop: inner-loop dead time {delay * 1000:.0f} ms (ARX residual "
@@ -157,10 +157,15 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
                 f"rad/s, states and inputs high-passed at {settings.highpass_rad_s:g} rad/s"
                 + (" (no constant input on north and east: the high-pass removes constants)" if settings.highpass_rad_s > 0 else ""))
         trajs, first_stage = commanded_data.instrumented(trajs, used, settings, delay, say)
-        law = fit_commanded(trajs, settings, gains, say)
+        models = commanded_data.inner_models(cpieces, gain)
+        apart = pool_reason(settings, models[0] is models[1])
+        say("position loop: north and east " + (f"learned apart: {apart}" if apart else
+            "learned as one law from both axes' data (their inner loops alike, costs equal, data high-passed)"))
+        law = fit_commanded(trajs, settings, gains, say, pooled=apart is None)
         h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
-        radii = check_stability(law, commanded_data.inner_models(cpieces, gain), h, gain.drag_1_s[0], say)
-        law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii})
+        radii = check_stability(law, models, h, gain.drag_1_s[0], say)
+        law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii,
+                                         "horizontal_pooled": apart is None})
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
         settings = settings.resolved(commanded=False)

@@ -16,10 +16,10 @@ from ddpi_mav.quad import commanded, commanded_fit, dataset, loops
 WN, ZETA, DRAG = 11.0, 0.6, 1.0
 
 
-def _lagged_flight(dead_steps: int, offset: float, seconds: float = 30.0, amp: float = 0.02):
+def _lagged_flight(dead_steps: int, offset: float, seconds: float = 30.0, amp: float = 0.02, seed: int = 0):
     """One axis: p' = v, v' = a - d v + c, a'' = wn^2 (u(t - dead) - a) - 2 zeta wn a'; PD + sines, circle ref."""
     w, dt, h = 0.5, 0.01, 0.001
-    om = np.random.default_rng(0).uniform(0.5, 10.0, 20)
+    om = np.random.default_rng(seed).uniform(0.5, 10.0, 20)
     x = np.array([0.3, 0.0, 0.0, 0.0])
     line = collections.deque([0.0] * (dead_steps + 1), maxlen=dead_steps + 1)
     n = int(seconds / dt)
@@ -207,3 +207,38 @@ def test_alike_axes_share_one_inner_model_and_unlike_ones_keep_their_own():
     own = commanded.fit_axis_models([[north], [slow]], h)
     assert own[0] is not own[1]
     assert (own[0].delay_steps, own[1].delay_steps) == (5, 8)
+
+
+def test_north_and_east_learned_as_one_law_match_the_are_and_act_on_their_own_variables():
+    """Two flights of the same lagged plant, one on north's variables and one on east's: east's data mapped onto
+    north's places and learned with north's give one law within 1e-3 of the discounted ARE, and that law mapped back
+    acts on east's variables and input exactly as north's acts on north's."""
+    t, X_n, U_n = _lagged_flight(0, offset=0.0, seconds=15.0)
+    t, X_e, U_e = _lagged_flight(0, offset=0.0, seconds=15.0, seed=1)
+    east = Trajectory(t, X_e[:, commanded_fit.SWAP_NE], U_e[:, [1, 0, 2]])  # the second flight on east's variables
+    settings = loops.DEFAULTS["position"]
+    gains = (np.full(3, 4.0), np.full(3, 4.0))
+    mapped = commanded_fit._east_as_north(east)
+    np.testing.assert_array_equal(mapped.X, X_e)
+    np.testing.assert_array_equal(mapped.u, U_e[:-1] if mapped.u.shape[0] < U_e.shape[0] else U_e)
+    law = commanded_fit.fit_axis([Trajectory(t, X_n, U_n), mapped], settings, gains, 0,
+                                 lambda m: None)
+    K, K_rest = law.linear_gains()
+    np.testing.assert_allclose([K[0, 0], K[0, 1], K_rest[0, 0], K_rest[0, 1]], _model_gain(settings), rtol=1e-3, atol=1e-4)
+    as_east = commanded_fit._north_as_east(law)
+    X = np.random.default_rng(2).normal(size=(6, commanded.WIDTH))
+    np.testing.assert_allclose(as_east.act(X)[:, 1], law.act(X[:, commanded_fit.SWAP_NE])[:, 0])
+    assert np.all(as_east.act(X)[:, [0, 2]] == 0.0)
+    np.testing.assert_allclose(as_east.value(X), law.value(X[:, commanded_fit.SWAP_NE]))
+
+
+def test_north_and_east_are_pooled_only_when_alike_costs_equal_and_data_highpassed():
+    on = loops.settings_with(loops.DEFAULTS["position"], consistent_data="on")
+    assert commanded_fit.pool_reason(on, shared_inner_model=True) is None
+    assert "inner loops" in commanded_fit.pool_reason(on, shared_inner_model=False)
+    assert "--pool-horizontal off" in commanded_fit.pool_reason(loops.settings_with(on, pool_horizontal="off"), True)
+    assert "costs" in commanded_fit.pool_reason(loops.settings_with(on, Q_e=(100.0, 100.0, 50.0, 100.0, 100.0, 100.0)), True)
+    assert "constant" in commanded_fit.pool_reason(loops.settings_with(on, consistent_data="off"), True)
+    assert "constant" in commanded_fit.pool_reason(loops.settings_with(on, highpass_rad_s=0.0), True)
+    with pytest.raises(Exception, match="pool_horizontal"):
+        commanded_fit.pool_reason(loops.settings_with(on, pool_horizontal="maybe"), True)
