@@ -29,11 +29,12 @@ FloatArray = NDArray[np.float64]
 HIGHPASS_ORDER = 2
 #: samples this many time constants (1 / cutoff) from each segment end are dropped after the high-pass. The odd
 #: padding's transient scales with what the filter removes, so it is worst on the reference: a 1 m/s, 0.5 rad/s
-#: circle keeps 5.9 % (0.059 m/s) through a 1 rad/s high-pass, and its filtered velocity is off by 0.054 m/s 2 s from
-#: an end, 0.028 at 3 s, 0.008 at 4 s, 0.001 at 5 s (tests/unit/quad/test_consistency.py). At 2 (the former value,
-#: chosen under the ARX(2, 2) stability check) the profile's 60 s collects took 7-21 iterations with the
-#: feed-forward 6-29 % off; at 4, 6-8 iterations and 3-15 % (docs/autopilot_loop.md section 11)
-EDGE_TIME_CONSTANTS = 4.0
+#: circle keeps 5.9 % (0.059 m/s) through a 1 rad/s high-pass, and its filtered velocity is off by up to 92 % of that
+#: 2 s from an end, 47 % at 3 s, 13 % at 4 s, 4.5 % at 5 s (tests/unit/quad/test_consistency.py). At 2 (the former
+#: value, chosen under the ARX(2, 2) stability check) the profile's 60 s collects took 7-21 iterations with the
+#: feed-forward 6-29 % off; at 5, with north and east learned as one law, 6 iterations, gains 1.6-3.1 % and the
+#: feed-forward 5-8 % from the model optimum (docs/autopilot_loop.md sections 11-12)
+EDGE_TIME_CONSTANTS = 5.0
 
 
 def consistent_errors(t_s: ArrayLike, e_p: ArrayLike, e_v: ArrayLike, a: ArrayLike, v_d: ArrayLike, a_d: ArrayLike,

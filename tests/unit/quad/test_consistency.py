@@ -50,13 +50,14 @@ def test_highpass_commutes_with_the_axis_dynamics_and_removes_constants():
 
 def test_edge_trim_drops_the_padding_transient_of_a_slow_reference():
     """A 1 m/s circle at 0.5 rad/s keeps |H|^2 = 1/17 through the 1 rad/s high-pass; on the kept samples the filtered
-    velocity is that steady state to 15 % of its amplitude whatever the phase (2 time constants: off by ~100 %)."""
+    velocity is that steady state to 5 % of its amplitude whatever the phase (measured 4.5 %; at 2 time constants 92 %,
+    at 4 13 %)."""
     w, g = 0.5, 0.5**4 / (1.0 + 0.5**4)
     keep = consistency.edge_trim(T, 1.0)
     for phase in np.linspace(0.0, np.pi, 7):
         v_d = np.cos(w * T + phase)
         off = np.abs(consistency.highpass_zero_phase(T, v_d, 1.0) - g * v_d)[keep]
-        assert off.max() < 0.15 * g, (phase, off.max() / g)
+        assert off.max() < 0.05 * g, (phase, off.max() / g)
 
 
 def _piece(rms: float, band: tuple[float, float] | None):
