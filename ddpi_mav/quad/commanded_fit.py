@@ -124,7 +124,7 @@ def pool_reason(settings: loops.LoopSettings, shared_inner_model: bool) -> str |
     """Why north and east are not learned as one law (:func:`fit_commanded`), None when they are: the setting, inner
     loops that differ (:func:`ddpi_mav.quad.commanded.fit_axis_models`), costs that differ, or data that keep
     constants (each axis then learns its own constant input)."""
-    q_e, q_in, r = np.asarray(settings.Q_e, float), settings.q_inner, np.asarray(settings.R, float)
+    q_e, r = np.asarray(settings.Q_e, float), np.asarray(settings.R, float)  # q_inner is one pair for both axes
     if settings.pool_horizontal not in ("auto", "off"):
         raise ConfigError(f"pool_horizontal must be 'auto' or 'off', got {settings.pool_horizontal!r}")
     if settings.pool_horizontal == "off":
@@ -135,7 +135,6 @@ def pool_reason(settings: loops.LoopSettings, shared_inner_model: bool) -> str |
         return "their costs differ"
     if not (settings.consistent_data == "on" and settings.highpass_rad_s > 0):
         return "the data keep constants (each axis learns its own constant input)"
-    del q_in  # shared by construction: one pair for both axes
     return None
 
 

@@ -72,7 +72,7 @@ def highpassed_regressors(t: FloatArray, exploration: FloatArray, delay_s: float
     (:func:`ddpi_mav.quad.consistency.highpass_zero_phase`, the constant kept), at the samples ``kept`` (a subset of
     ``t``: those the edge trim left). Filtered alike, the first stage relates the data's band to the exploration's,
     and the slow filters of the bank (to 3 s) no longer fit the band the high-pass removed: on the profile's 60 s
-    collects the share of ``e_pe`` they explain goes from 0.38-0.44 to 0.76-0.88 (docs/autopilot_loop.md section 11)."""
+    collects the share of ``e_pe`` they explain goes from 0.38-0.44 to 0.83-0.88 (docs/autopilot_loop.md section 11)."""
     bank = regressors(t, exploration, delay_s)
     if highpass_rad_s > 0:
         bank[:, 1:] = highpass_zero_phase(t, bank[:, 1:], highpass_rad_s)
