@@ -1,5 +1,10 @@
 """Calibration of ``sitl-stub --profile px4`` against the real PX4 v1.14 SITL (SIH) logs.
 
+A development tool: it needs the project's development data (the PX4 SITL logs, by default in
+../shared/data/px4-sitl/ next to the repository), which a clone of the repository does not hold;
+``--px4-dir DIR`` points it at a folder of PX4 logs recorded the same way (pd.mcap, collect.mcap,
+fly.mcap). Without them it says so in one line and exits 1.
+
 Flies the scenarios of ../shared/PX4_MEASURED.md on the profile (lockstep) and prints each figure next
 to the same figure COMPUTED from the PX4 logs in ../shared/data/px4-sitl/ (``read_flight_log``, the
 ``ddpi_mav.report`` RMS: |p - p_ref| on the vehicle clock after 5 s of tracking). Figures that exist
@@ -36,6 +41,7 @@ from ddpi_mav.stubproc import stub_process  # noqa: E402
 from px4_scenarios import attitude_step, dominant_hz, pd_flight, position_target_flight  # noqa: E402
 
 PX4_DIR = ROOT.parent / "shared" / "data" / "px4-sitl"
+PX4_LOGS = ("pd", "collect", "fly")
 SETTLE_S = 5.0
 # PX4_MEASURED.md figures that no log in data/px4-sitl holds (quoted, not computed)
 QUOTED = {
@@ -129,7 +135,7 @@ def run(px4_dir: str | Path = PX4_DIR, cli: bool = True, duration_s: float = 30.
     """Every calibration row; ``cli`` False flies the PD scenarios in-process (``px4_scenarios.pd_flight``).
     ``duration_s``: PD flights; ``limit_s``: the limit-cycle flights (default ``duration_s``)."""
     limit_s = duration_s if limit_s is None else limit_s
-    px4 = {k: log_figures(Path(px4_dir) / f"{k}.mcap") for k in ("pd", "collect", "fly")}
+    px4 = {k: log_figures(Path(px4_dir) / f"{k}.mcap") for k in PX4_LOGS}
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         if cli:
@@ -188,6 +194,18 @@ def _autopilot_rows(duration_s: float, cases: tuple[str, ...], seed: int) -> lis
     return rows
 
 
+def missing_logs(px4_dir: str | Path) -> str | None:
+    """One line saying which PX4 logs are missing from ``px4_dir``, or None when all are there."""
+    folder = Path(px4_dir)
+    if not folder.is_dir():
+        return (f"no PX4 SITL logs: {folder} is not a folder (this development tool needs the project's "
+                "PX4 logs, which a clone does not hold; give --px4-dir DIR)")
+    absent = [f"{k}.mcap" for k in PX4_LOGS if not (folder / f"{k}.mcap").is_file()]
+    if absent:
+        return f"no PX4 SITL logs: {folder} lacks {', '.join(absent)} (give --px4-dir DIR)"
+    return None
+
+
 def table(rows: list[dict]) -> str:
     """The rows as aligned text."""
     lines = [f"{'figure':58s} {'profile':>9s} {'PX4':>12s}  {'PX4 from':34s} check"]
@@ -201,9 +219,15 @@ def table(rows: list[dict]) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="in-process flights of 15 s, one step size")
-    parser.add_argument("--px4-dir", default=str(PX4_DIR), help="the PX4 SITL logs (default ../shared/data/px4-sitl)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--px4-dir", default=str(PX4_DIR),
+                        help="folder of the PX4 SITL logs pd.mcap, collect.mcap, fly.mcap (default "
+                             "../shared/data/px4-sitl, the project's development data)")
+    parser.add_argument("--seed", type=int, default=0, help="stub seed (default 0)")
     args = parser.parse_args()
+    problem = missing_logs(args.px4_dir)
+    if problem:
+        print(f"px4_calibrate: error: {problem}", file=sys.stderr)
+        raise SystemExit(1)
     kw: dict[str, Any] = dict(cli=False, duration_s=15.0, steps=(0.1,), step_repeats=1, autopilot_s=15.0) \
         if args.quick else {}
     print(table(run(args.px4_dir, seed=args.seed, say=lambda text: print(text, flush=True), **kw)))

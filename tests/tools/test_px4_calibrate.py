@@ -37,3 +37,17 @@ def test_log_figures_give_the_trainer_thrust_gain(px4_sitl_dir):
     # recovers it from PX4's EKF2 data (a drag-free one gave 18.32, PX4_MEASURED.md), and PX4's hover 0.494
     assert f["thrust_gain_m_s2"] == pytest.approx(20.0, rel=0.02) and f["hover_thrust"] == pytest.approx(0.494, abs=0.01)
     assert f["attitude_on_4ms_grid"] == 1.0 and 230 < f["ATTITUDE Hz"] < 251 and f["LOCAL_POSITION_NED Hz"] < 126
+
+
+def test_a_missing_log_folder_is_one_line_and_exit_1(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(px4_calibrate.__file__)
+    for folder in (tmp_path / "absent", tmp_path):  # no folder; a folder without the logs
+        done = subprocess.run([sys.executable, str(script), "--px4-dir", str(folder)], capture_output=True,
+                              text=True, timeout=60)
+        assert done.returncode == 1
+        assert done.stdout == "" and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert "no PX4 SITL logs" in done.stderr and "Traceback" not in done.stderr
