@@ -5,14 +5,12 @@ section 5). Parameters arrive as floats p1..p7, COMMAND_INT's x/y already in deg
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from sitl_stub.handler_context import HandlerContext
 from sitl_stub.modes import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Mode
-
-if TYPE_CHECKING:
-    from sitl_stub.engine import Engine
 
 FORCE_MAGIC = 21196
 
@@ -21,7 +19,7 @@ def _round(v: float) -> int | None:
     return int(round(v)) if math.isfinite(v) else None
 
 
-def _arm(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _arm(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     arm, force = _round(p[0]), _round(p[1]) == FORCE_MAGIC
     if arm == 1:
         return eng.autopilot.arm(eng.t_s, force), []
@@ -30,14 +28,14 @@ def _arm(eng: "Engine", p: tuple) -> tuple[int, list]:
     return DENIED, []
 
 
-def _do_set_mode(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _do_set_mode(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     base = _round(p[0])
     if base is None or not base & mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return DENIED, []  # legacy base-mode-only requests are not mapped
     return eng.autopilot.set_mode(Mode.from_px4(_round(p[1]) or 0, _round(p[2]) or 0), eng.t_s), []
 
 
-def _reposition(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _reposition(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     """DO_REPOSITION: p1 speed (m/s, <= 0 keeps the cruise speed), p2 & 1 switch to Hold, p4 yaw (rad, NaN: face
     the target), p5/p6 latitude/longitude (deg; NaN keeps the position), p7 altitude AMSL (m; NaN keeps it)."""
     lat, lon, alt = p[4], p[5], p[6]
@@ -49,7 +47,7 @@ def _reposition(eng: "Engine", p: tuple) -> tuple[int, list]:
     return eng.autopilot.reposition((n, e, d), p[3], speed, change_mode, eng.t_s), []
 
 
-def _orbit(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _orbit(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     """DO_ORBIT: p1 radius (m, > 0 clockwise), p2 tangential speed (m/s), p3 yaw behaviour, p5/p6 centre
     latitude/longitude (deg; NaN or out of range: here), p7 altitude AMSL (m; NaN: the current one)."""
     lat, lon, alt = p[4], p[5], p[6]
@@ -59,25 +57,25 @@ def _orbit(eng: "Engine", p: tuple) -> tuple[int, list]:
     return eng.autopilot.orbit(p[0], p[1], p[2], center, d, eng.t_s), []
 
 
-def _change_speed(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _change_speed(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     """DO_CHANGE_SPEED: p2 > 0 sets the auto modes' cruise speed, anything else restores MPC_XY_CRUISE (PX4
     navigator: the speed type p1 is not told apart)."""
     eng.autopilot.nav.cruise_m_s = float(p[1]) if math.isfinite(p[1]) and p[1] > 0 else None
     return ACCEPTED, []
 
 
-def _request(eng: "Engine", msg_id: int | None) -> tuple[int, list]:
+def _request(eng: HandlerContext, msg_id: int | None) -> tuple[int, list]:
     msg = eng.build(msg_id) if msg_id is not None else None
     return (ACCEPTED, [msg]) if msg is not None else (DENIED, [])
 
 
-def _set_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _set_interval(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     msg_id = _round(p[0])
     ok = msg_id is not None and eng.set_interval(msg_id, p[1])
     return (ACCEPTED if ok else FAILED), []
 
 
-def _get_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
+def _get_interval(eng: HandlerContext, p: tuple) -> tuple[int, list]:
     msg_id = _round(p[0])
     st = eng.streams.get(msg_id) if msg_id is not None else None
     if st is None:
@@ -86,7 +84,7 @@ def _get_interval(eng: "Engine", p: tuple) -> tuple[int, list]:
     return ACCEPTED, [eng.mav.message_interval_encode(msg_id, interval)]
 
 
-COMMANDS: dict[int, Callable[["Engine", tuple], tuple[int, list]]] = {
+COMMANDS: dict[int, Callable[[HandlerContext, tuple], tuple[int, list]]] = {
     mavlink2.MAV_CMD_COMPONENT_ARM_DISARM: _arm,
     mavlink2.MAV_CMD_DO_SET_MODE: _do_set_mode,
     mavlink2.MAV_CMD_NAV_TAKEOFF: lambda e, p: (e.autopilot.takeoff(p[6], e.home.alt_m, e.t_s), []),
@@ -105,7 +103,7 @@ COMMANDS: dict[int, Callable[["Engine", tuple], tuple[int, list]]] = {
 ANY_TARGET = (mavlink2.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION)
 
 
-def command(eng: "Engine", msg, cmd: int, params: tuple, ts: int, tc: int) -> None:
+def command(eng: HandlerContext, msg, cmd: int, params: tuple, ts: int, tc: int) -> None:
     """Run a COMMAND_LONG/INT addressed to us and ACK it to the sender (UNSUPPORTED if unknown)."""
     if cmd in ANY_TARGET:
         if ts not in (0, eng.sysid):

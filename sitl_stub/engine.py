@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from sitl_stub import handlers, profiles, statustext
 from sitl_stub.autopilot import HEARTBEAT, Actuation, StatusText
 from sitl_stub.codec import Codec
+from sitl_stub.handler_context import EngineStats, Stream
 from sitl_stub.modes import Mode
 from sitl_stub.params import VehicleParams
 from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
@@ -50,22 +51,6 @@ def next_multiple(t_s: float, interval_s: float) -> float:
     return (math.floor(t_s / interval_s + 1e-6) + 1) * interval_s
 
 
-@dataclass
-class _Stream:
-    interval_s: float | None  # None = off
-    next_due_s: float = 0.0
-    last_sent_s: float = -math.inf
-
-
-@dataclass
-class EngineStats:
-    steps: int = 0
-    setpoints: int = 0
-    echoes: int = 0
-    sent: int = 0
-    commands: dict[int, int] = field(default_factory=dict)
-
-
 class Engine:
     """Plant + autopilot + MAVLink protocol at simulated time ``t_s = step_index * dt_s``."""
 
@@ -85,10 +70,10 @@ class Engine:
         self.outbox: list[bytes] = []
         self.stats = EngineStats()
         self.unix_time_s = 0.0  # set by the server before each call (SYSTEM_TIME only)
-        self.streams: dict[int, _Stream] = {}
+        self.streams: dict[int, Stream] = {}
         for msg_id in list(STREAMS) + list(SETPOINT_STREAMS):
             iv = self.default_interval_s(msg_id)
-            self.streams[msg_id] = _Stream(iv, iv if iv else math.inf)
+            self.streams[msg_id] = Stream(iv, iv if iv else math.inf)
         self._next_any_s = 0.0
         self._act = Actuation()
         self._act_t_s = 0.0

@@ -7,19 +7,17 @@ accepted (0 or 1), which lockstep time uses.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import ftp
-from sitl_stub.commands import command
 from sitl_stub.autopilot import StatusText
+from sitl_stub.commands import command
+from sitl_stub.handler_context import HandlerContext
 from sitl_stub.modes import DENIED, SEVERITY_CRITICAL, Mode
 from sitl_stub.setpoints import MAV_FRAME_LOCAL_NED, ActuatorTarget, AttitudeTarget, local_ned_target
 from sitl_stub.px4params import decode_wire_value
-
-if TYPE_CHECKING:
-    from sitl_stub.engine import Engine
 
 CAPABILITIES = (mavlink2.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | mavlink2.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -31,24 +29,24 @@ NAN3 = (math.nan, math.nan, math.nan)
 GLOBAL_INT_FRAMES = (5, 6, 11)  # MAV_FRAME_GLOBAL_INT, GLOBAL_RELATIVE_ALT_INT, GLOBAL_TERRAIN_ALT_INT
 
 
-def _for_us(eng: "Engine", ts: int, tc: int) -> bool:
+def _for_us(eng: HandlerContext, ts: int, tc: int) -> bool:
     return ts in (0, eng.sysid) and tc in (0, eng.compid)
 
 
 # --- commands ---------------------------------------------------------------------------------
-def _command_long(eng: "Engine", m) -> int:
+def _command_long(eng: HandlerContext, m) -> int:
     p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
     command(eng, m, m.command, p, m.target_system, m.target_component)
     return 0
 
 
-def _command_int(eng: "Engine", m) -> int:
+def _command_int(eng: HandlerContext, m) -> int:
     p = (m.param1, m.param2, m.param3, m.param4, m.x * 1e-7, m.y * 1e-7, m.z)  # degE7 -> deg, as PX4
     command(eng, m, m.command, p, m.target_system, m.target_component)
     return 0
 
 
-def _set_mode(eng: "Engine", m) -> int:
+def _set_mode(eng: HandlerContext, m) -> int:
     if m.target_system != eng.sysid:
         return 0
     main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
@@ -59,13 +57,13 @@ def _set_mode(eng: "Engine", m) -> int:
 
 
 # --- set-points -------------------------------------------------------------------------------
-def _accept(eng: "Engine", target) -> int:
+def _accept(eng: HandlerContext, target) -> int:
     eng.autopilot.setpoint(target, eng.t_s)
     eng.stats.setpoints += 1
     return 1
 
 
-def _set_attitude_target(eng: "Engine", m) -> int:
+def _set_attitude_target(eng: HandlerContext, m) -> int:
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
     mask = m.type_mask
@@ -80,14 +78,14 @@ def _set_attitude_target(eng: "Engine", m) -> int:
     return _accept(eng, AttitudeTarget(q if attitude else None, rates, thrust, mask))  # type: ignore[arg-type]
 
 
-def _set_actuator_control_target(eng: "Engine", m) -> int:
+def _set_actuator_control_target(eng: HandlerContext, m) -> int:
     if not _for_us(eng, m.target_system, m.target_component) or m.group_mlx != 0:
         return 0
     c = [float(v) if math.isfinite(v) else 0.0 for v in m.controls[:4]]
     return _accept(eng, ActuatorTarget((c[0], c[1], c[2], c[3])))
 
 
-def _set_position_target_local_ned(eng: "Engine", m) -> int:
+def _set_position_target_local_ned(eng: HandlerContext, m) -> int:
     if not _for_us(eng, m.target_system, m.target_component):
         return 0
     target = local_ned_target(m.coordinate_frame, m.type_mask, (m.x, m.y, m.z), (m.vx, m.vy, m.vz),
@@ -98,7 +96,7 @@ def _set_position_target_local_ned(eng: "Engine", m) -> int:
     return _accept(eng, target)
 
 
-def _set_position_target_global_int(eng: "Engine", m) -> int:
+def _set_position_target_global_int(eng: HandlerContext, m) -> int:
     """As PX4 v1.14: a position (all of x, y, z used) in GLOBAL_INT (AMSL), GLOBAL_RELATIVE_ALT_INT (above home)
     or GLOBAL_TERRAIN_ALT_INT (above the ground: the home altitude here) becomes local NED; any other frame is
     refused; with any of x, y, z ignored the whole position is; velocity and acceleration are NED as given."""
@@ -122,12 +120,12 @@ def _set_position_target_global_int(eng: "Engine", m) -> int:
 
 
 # --- parameters, time, ping, signing ------------------------------------------------------------
-def _param_value(eng: "Engine", index: int):
+def _param_value(eng: HandlerContext, index: int):
     p = eng.params.at(index)
     return eng.mav.param_value_encode(p.name.encode(), p.wire_value(), p.type, len(eng.params), index)
 
 
-def _param_request_list(eng: "Engine", m) -> int:
+def _param_request_list(eng: HandlerContext, m) -> int:
     if _for_us(eng, m.target_system, m.target_component):
         for k in range(len(eng.params)):
             eng.send(_param_value(eng, k))
@@ -139,7 +137,7 @@ def _param_name(m) -> str:
     return (pid.decode(errors="replace") if isinstance(pid, bytes) else str(pid)).rstrip("\x00")
 
 
-def _param_request_read(eng: "Engine", m) -> int:
+def _param_request_read(eng: HandlerContext, m) -> int:
     if _for_us(eng, m.target_system, m.target_component):
         k = m.param_index if m.param_index >= 0 else eng.params.index(_param_name(m))
         if k is not None and eng.params.at(k) is not None:
@@ -147,7 +145,7 @@ def _param_request_read(eng: "Engine", m) -> int:
     return 0
 
 
-def _param_set(eng: "Engine", m) -> int:
+def _param_set(eng: HandlerContext, m) -> int:
     if _for_us(eng, m.target_system, m.target_component):
         name = _param_name(m)
         k = eng.params.index(name)
@@ -157,19 +155,19 @@ def _param_set(eng: "Engine", m) -> int:
     return 0
 
 
-def _timesync(eng: "Engine", m) -> int:
+def _timesync(eng: HandlerContext, m) -> int:
     if m.tc1 == 0:  # a request; tc1 = our boot time in ns (never 0, which would read as a request)
         eng.send(eng.mav.timesync_encode(max(1, int(round(eng.t_s * 1e9))), m.ts1))
     return 0
 
 
-def _ping(eng: "Engine", m) -> int:
+def _ping(eng: HandlerContext, m) -> int:
     if m.target_system == 0 and m.target_component == 0:
         eng.send(eng.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
     return 0
 
 
-def _file_transfer(eng: "Engine", m) -> int:
+def _file_transfer(eng: HandlerContext, m) -> int:
     """MAVLink FTP: answered at once as PX4 does for a vehicle without files (see ``ftp``)."""
     if m.target_network == 0 and _for_us(eng, m.target_system, m.target_component):
         out = ftp.reply(bytes(m.payload))
@@ -178,7 +176,7 @@ def _file_transfer(eng: "Engine", m) -> int:
     return 0
 
 
-def _setup_signing(eng: "Engine", m) -> int:
+def _setup_signing(eng: HandlerContext, m) -> int:
     """Key change: only while signing is on (so the frame was verified), the target is us, and disarmed."""
     if eng.codec.signing and m.target_system == eng.sysid and not eng.autopilot.armed:
         key = bytes(m.secret_key)
@@ -189,7 +187,7 @@ def _setup_signing(eng: "Engine", m) -> int:
     return 0
 
 
-HANDLERS: dict[int, Callable[["Engine", object], int]] = {
+HANDLERS: dict[int, Callable[[HandlerContext, object], int]] = {
     mavlink2.MAVLINK_MSG_ID_COMMAND_LONG: _command_long,
     mavlink2.MAVLINK_MSG_ID_COMMAND_INT: _command_int,
     mavlink2.MAVLINK_MSG_ID_SET_MODE: _set_mode,
@@ -207,13 +205,13 @@ HANDLERS: dict[int, Callable[["Engine", object], int]] = {
 }
 
 
-def dispatch(eng: "Engine", msg) -> int:
+def dispatch(eng: HandlerContext, msg) -> int:
     """Handle one decoded message; returns the number of set-points accepted."""
     fn = HANDLERS.get(msg.get_msgId())
     return fn(eng, msg) if fn is not None else 0
 
 
-def build_extra(eng: "Engine", msg_id: int):
+def build_extra(eng: HandlerContext, msg_id: int):
     """Messages produced on request only: AUTOPILOT_VERSION, HEARTBEAT; None for anything else."""
     if msg_id == mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
         return eng.mav.autopilot_version_encode(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
