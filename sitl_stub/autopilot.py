@@ -1,4 +1,5 @@
-"""PX4-like mode machine and onboard control of the stub (pure: state, times and values in; values out).
+"""PX4-like mode machine of the stub: modes, arming, failsafes, and which onboard control law runs
+(``onboard_control``); pure: state, times and values in, values out.
 
 Times are simulated boot seconds. ``update(x, landed, t)`` runs once per physics step and returns the
 ``Actuation`` for the step starting at ``t``; a set-point received before it takes effect in that step.
@@ -12,14 +13,15 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from sitl_stub import quat
-from sitl_stub.control import AttitudeController, AttitudeGains, PositionController, PositionGains, Vec3
+from sitl_stub.control import Vec3
 from sitl_stub.dynamics import REST_STATE, State
 from sitl_stub.modes import (ACCEPTED, LANDED_IN_AIR, LANDED_ON_GROUND, LANDED_TAKEOFF, LANDING,
                              SEVERITY_CRITICAL, SEVERITY_INFO, TEMPORARILY_REJECTED, Mode)
 from sitl_stub.navigator import Navigator, RtlPhase
+from sitl_stub.onboard_control import (Actuation, actuator_actuation, attitude_actuation, position_actuation,
+                                       stub_controllers)
 from sitl_stub.px4params import ParamTable
-from sitl_stub.setpoints import (ActuatorTarget, Applied, AttitudeTarget, PositionTarget, Target,
-                                 normalise_target)
+from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget, PositionTarget, Target, normalise_target
 
 TAKEOFF_ACCEPT_M = 0.1  # altitude error at which TAKEOFF completes and switches to HOLD
 
@@ -34,29 +36,12 @@ HEARTBEAT = "heartbeat"  # event: send a heartbeat now
 
 
 @dataclass
-class Actuation:
-    """Normalised commands for one step plus what the onboard controllers aimed at."""
-
-    thrust: float = 0.0
-    torque: Vec3 = (0.0, 0.0, 0.0)
-    q_sp: quat.Quat | None = None
-    rates_sp: Vec3 | None = None
-    p_sp: Vec3 | None = None
-    applied: Applied | None = None
-
-
-@dataclass
 class _Flight:
     """Book-keeping of the current arming: times in simulated seconds."""
 
     armed_at_s: float = 0.0
     took_off: bool = False
     landed_since_s: float | None = None
-
-
-def _stub_controllers(params: ParamTable, gravity_m_s2: float, dt_s: float) -> tuple[Any, Any]:
-    return (AttitudeController(AttitudeGains.from_params(params), dt_s),
-            PositionController(PositionGains.from_params(params, gravity_m_s2), dt_s))
 
 
 class Autopilot:
@@ -66,7 +51,7 @@ class Autopilot:
                  controllers: Callable[[ParamTable, float, float], tuple[Any, Any]] | None = None) -> None:
         """``dt_s`` is the controllers' period; ``controllers(params, g, dt_s) -> (attitude, position)`` builds
         them (default: the stub's own ``control`` classes; the px4 profile passes PX4's)."""
-        self._make = controllers or _stub_controllers
+        self._make = controllers or stub_controllers
         self.params = params
         self.gravity_m_s2 = gravity_m_s2
         self.dt_s = dt_s
@@ -279,10 +264,9 @@ class Autopilot:
     def _control(self, x: State, landed: bool) -> Actuation:
         mode, target = self.mode, self._active
         if mode is Mode.OFFBOARD and isinstance(target, AttitudeTarget):
-            return self._attitude_control(x, target)
+            return attitude_actuation(self.att, x, target)
         if mode is Mode.OFFBOARD and isinstance(target, ActuatorTarget):
-            c = target.controls
-            return Actuation(c[3], (c[0], c[1], c[2]))
+            return actuator_actuation(target)
         if mode is Mode.OFFBOARD and isinstance(target, PositionTarget):
             # PX4 PositionControl: an ignored yaw is the current yaw (no heading error; the rate loop holds
             # it), so a yaw rate set-point turns the vehicle at that rate (feed-forward only)
@@ -296,28 +280,8 @@ class Autopilot:
         return self._position_control(x, target.p_ned_m, target.v_ned_m_s, target.a_ned_m_s2, target.yaw_rad,
                                       climb_max=target.climb_max_m_s)
 
-    def _attitude_control(self, x: State, target: AttitudeTarget) -> Actuation:
-        q = x[6:10]
-        rates = target.body_rates_rad_s
-        if target.q_wxyz is not None:
-            yaw_ff = rates[2] if math.isfinite(rates[2]) else 0.0
-            rates_sp = self.att.rates_for(q, target.q_wxyz, yaw_ff)  # type: ignore[arg-type]
-        else:
-            rates_sp = tuple(r if math.isfinite(r) else 0.0 for r in rates)  # type: ignore[assignment]
-        torque = self.att.torques_for(x[10:13], rates_sp)  # type: ignore[arg-type]
-        return Actuation(target.thrust or 0.0, torque, target.q_wxyz, rates_sp)
-
     def _position_control(self, x: State, p_sp: Vec3, v_ff: Vec3, a_ff: Vec3, yaw_sp: float,
                           yaw_rate: float = math.nan, climb_max: float | None = None) -> Actuation:
-        p, v, q = x[0:3], x[3:6], x[6:10]
-        if not math.isfinite(yaw_sp):
-            yaw_sp = self.nav.hold[1]
-        if all(not math.isfinite(c) for c in (*p_sp, *v_ff)):
-            a_sp = tuple(c if math.isfinite(c) else 0.0 for c in a_ff)
-        else:
-            v_sp = self.pos.velocity_for(p, p_sp, v_ff, climb_max)  # type: ignore[arg-type]
-            a_sp = self.pos.accel_for(v, v_sp, a_ff)  # type: ignore[arg-type]
-        q_sp, thrust = self.pos.thrust_attitude_for(a_sp, yaw_sp)  # type: ignore[arg-type]
-        rates_sp = self.att.rates_for(q, q_sp, yaw_rate if math.isfinite(yaw_rate) else 0.0)  # type: ignore[arg-type]
-        torque = self.att.torques_for(x[10:13], rates_sp)  # type: ignore[arg-type]
-        return Actuation(thrust, torque, q_sp, rates_sp, p_sp)
+        """``position_actuation`` with an unset yaw (NaN) held at the navigator's hold yaw."""
+        yaw = yaw_sp if math.isfinite(yaw_sp) else self.nav.hold[1]
+        return position_actuation(self.att, self.pos, x, p_sp, v_ff, a_ff, yaw, yaw_rate, climb_max)

@@ -15,10 +15,11 @@ from typing import Callable, Mapping
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl_stub import handlers, profiles, statustext
-from sitl_stub.autopilot import HEARTBEAT, Actuation, StatusText
+from sitl_stub.autopilot import HEARTBEAT, StatusText
 from sitl_stub.codec import Codec
 from sitl_stub.handler_context import EngineStats, Stream
 from sitl_stub.modes import Mode
+from sitl_stub.onboard_control import Actuation
 from sitl_stub.params import VehicleParams
 from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget
 from sitl_stub.telemetry import STREAMS, Home, Observation, Status, ms, us
