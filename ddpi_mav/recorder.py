@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 from ddpi_mav.flightlog.writer import FlightLogWriter
-from ddpi_mav.link.codec import boot_time_getter
+from ddpi_mav.link.message_fields import boot_time_getter
 from ddpi_mav.link.vehicle import Vehicle
 
 LINK_TOPIC = "/ddpi/link"

@@ -21,7 +21,7 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from ddpi_mav.link.codec import message_fields
+from ddpi_mav.link.message_fields import message_fields
 from ddpi_mav.samples import SETPOINT_KINDS
 
 MESSAGE_ENCODING = "json"

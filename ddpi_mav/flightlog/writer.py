@@ -25,7 +25,7 @@ from ddpi_mav import __version__
 from ddpi_mav.errors import DdpiError
 from ddpi_mav.flightlog import schema as sc
 from ddpi_mav.flightlog.mirror import MAVLINK_NAMES, FoxgloveMirror, Output
-from ddpi_mav.link.codec import boot_time_getter
+from ddpi_mav.link.message_fields import boot_time_getter
 from ddpi_mav.samples import SetpointSample
 
 

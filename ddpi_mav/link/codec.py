@@ -16,11 +16,8 @@ any state (see docs/link.md).
 
 from __future__ import annotations
 
-import hashlib
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import development as dialect
@@ -52,16 +49,6 @@ class Frame(NamedTuple):
     msgid: int
     key: bytes
     signed: bool
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """One MAVLink field: name, C type (``float``, ``uint32_t``, ``char``...), array length (0 = scalar), units."""
-
-    name: str
-    c_type: str
-    array_length: int
-    units: str
 
 
 class MavlinkCodec:
@@ -241,37 +228,7 @@ def _allow_ids(allowed: frozenset[int]) -> Callable[[Any, int], bool]:
     return allow
 
 
-def load_signing_key(path: str | Path) -> bytes:
-    """Read a 32-byte signing key from a file.
-
-    Accepted: 32 raw bytes; PX4's 40-byte ``mavlink-signing-key.bin`` (key + 8-byte timestamp);
-    64 hex digits; or any other text, taken as a passphrase and hashed with SHA-256 (as
-    MAVProxy's ``signing setup PASSPHRASE``).
-    """
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as error:
-        raise ConfigError(f"cannot read signing key file {str(path)!r}: {error.strerror or error}") from None
-    if len(raw) in (32, 40):
-        return raw[:32]
-    text = raw.decode("utf-8", errors="strict").strip() if _is_text(raw) else ""
-    if len(text) == 64 and all(c in "0123456789abcdefABCDEF" for c in text):
-        return bytes.fromhex(text)
-    if text:
-        return hashlib.sha256(text.encode()).digest()
-    raise ConfigError(f"signing key file {str(path)!r} holds {len(raw)} bytes; expected 32 raw bytes, "
-                      "64 hex digits or a passphrase")
-
-
-def _is_text(raw: bytes) -> bool:
-    try:
-        raw.decode("utf-8")
-    except UnicodeDecodeError:
-        return False
-    return True
-
-
-# -- message metadata (pure; used by the flight log schema) ---------------------------------
+# -- dialect lookup ------------------------------------------------------------------------
 def message_class(name_or_id: str | int) -> type:
     """The pymavlink message class of a name (``"ATTITUDE"``) or id; ConfigError if unknown."""
     if isinstance(name_or_id, int):
@@ -283,39 +240,6 @@ def message_class(name_or_id: str | int) -> type:
     return cls
 
 
-def message_fields(cls_or_msg: Any) -> list[FieldSpec]:
-    """The fields of a message class (or instance) in MAVLink XML order."""
-    cls = cls_or_msg if isinstance(cls_or_msg, type) else type(cls_or_msg)
-    units = cls.fieldunits_by_name
-    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # array_lengths is in wire order
-    return [FieldSpec(n, t, lengths[n], units.get(n, "")) for n, t in zip(cls.fieldnames, cls.fieldtypes)]
-
-
 def message_id(name: str) -> int:
     """MAVLink message id of a message name; ConfigError if unknown."""
     return int(message_class(name).id)
-
-
-def boot_time_getter(msg_cls: type) -> Callable[[Any], float | None]:
-    """A function returning a message's own vehicle boot time in s (None if it carries none).
-
-    ``time_boot_ms`` counts; ``time_usec`` counts when it looks like boot time (below ~31.7
-    years; larger values are UNIX time, as the MAVLink field docs allow). PING carries the
-    pinger's clock (a reply echoes the sender's ``time_usec``), so it never counts.
-    """
-    names = msg_cls.fieldnames
-    if getattr(msg_cls, "msgname", "") in _FOREIGN_CLOCK_MESSAGES:
-        return _no_boot_time
-    if "time_boot_ms" in names:
-        return lambda m: m.time_boot_ms * 1e-3
-    if "time_usec" in names:
-        return lambda m: m.time_usec * 1e-6 if m.time_usec < 1_000_000_000_000_000 else None
-    return _no_boot_time
-
-
-#: messages whose time field is not the sender's own boot clock
-_FOREIGN_CLOCK_MESSAGES = frozenset({"PING"})
-
-
-def _no_boot_time(_msg: Any) -> None:
-    return None

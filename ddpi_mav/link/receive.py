@@ -15,8 +15,8 @@ from collections.abc import Callable
 from typing import Any
 
 from ddpi_mav.link import telemetry as tm
-from ddpi_mav.link.codec import boot_time_getter
 from ddpi_mav.link.gate import CANDIDATE, DROP
+from ddpi_mav.link.message_fields import boot_time_getter
 from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 

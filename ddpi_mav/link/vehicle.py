@@ -22,11 +22,12 @@ from typing import Any
 from ddpi_mav.errors import LinkError, NoHeartbeatError
 from ddpi_mav.link.actions import VehicleActions
 from ddpi_mav.link.clock import CompanionClock, VehicleClock
-from ddpi_mav.link.codec import MavlinkCodec, load_signing_key
+from ddpi_mav.link.codec import MavlinkCodec
 from ddpi_mav.link.command import CommandSender
 from ddpi_mav.link.gate import Gate
 from ddpi_mav.link.housekeeping import VehicleHousekeeping, own_ids
 from ddpi_mav.link.receive import Listener, VehicleReceiver
+from ddpi_mav.link.signing_key import load_signing_key
 from ddpi_mav.link.statustext import StatusTextJoiner
 from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
@@ -58,7 +59,7 @@ class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
         Send nothing unprompted (no heartbeats, TIMESYNC), except heartbeats on a ``udpout``
         link until the vehicle is heard (so that it learns our address).
     signing_key : bytes or path, optional
-        MAVLink 2 signing key (32 bytes, or a key file, see ``codec.load_signing_key``).
+        MAVLink 2 signing key (32 bytes, or a key file, see ``signing_key.load_signing_key``).
     sysid, compid : int, optional
         The vehicle to talk to (default: the first autopilot heard; ``target_system`` is an alias).
     identity : ``"onboard"`` or ``"gcs"``

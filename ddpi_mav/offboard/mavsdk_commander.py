@@ -53,7 +53,7 @@ _LOG = logging.getLogger(__name__)
 #: message types not handed to MAVSDK (it does not need them to command; they are the bulk of the traffic)
 #: message types MAVSDK emits that are not forwarded to the vehicle. PING: optional (latency statistics only),
 #: and the autopilot's PING reply echoes MAVSDK's own clock in ``time_usec``, which a receiver would
-#: take for the vehicle's boot time (ddpi_mav.link.codec.boot_time_getter does).
+#: take for the vehicle's boot time (ddpi_mav.link.message_fields.boot_time_getter does).
 NOT_SENT = frozenset({"PING"})
 NOT_BRIDGED = frozenset({
     "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE_TARGET",

@@ -7,7 +7,8 @@ import random
 import pytest
 
 from ddpi_mav.flightlog.schema import mavlink_schema, message_encoder
-from ddpi_mav.link.codec import MavlinkCodec, dialect, message_fields
+from ddpi_mav.link.codec import MavlinkCodec, dialect
+from ddpi_mav.link.message_fields import message_fields
 
 
 def _random_message(cls, rng):

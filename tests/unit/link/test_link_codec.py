@@ -3,7 +3,9 @@
 import pytest
 
 from ddpi_mav.errors import ConfigError
-from ddpi_mav.link.codec import MavlinkCodec, load_signing_key, message_class, message_fields, message_id
+from ddpi_mav.link.codec import MavlinkCodec, message_class, message_id
+from ddpi_mav.link.message_fields import boot_time_getter, message_fields
+from ddpi_mav.link.signing_key import load_signing_key
 
 
 def _pair():
@@ -146,8 +148,6 @@ def test_message_fields_pair_array_lengths_with_the_right_names():
 
 def test_ping_time_is_never_taken_for_vehicle_boot_time():
     # A PING reply echoes the pinger's clock; reading it as boot time corrupts the clock estimate.
-    from ddpi_mav.link.codec import boot_time_getter, message_class
-
     ping = message_class("PING")
     assert boot_time_getter(ping)(ping(time_usec=2_071_000_000, seq=1, target_system=0, target_component=0)) is None
     attitude = message_class("ATTITUDE")
