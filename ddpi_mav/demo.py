@@ -103,7 +103,7 @@ def fly_once(plan: DemoPlan, log_path: Path, inner: str, duration_s: float, poli
              exploration: Any = None, progress: Callable[[Any], None] | None = None,
              metadata: dict | None = None) -> Any:
     """Start a fresh stub, fly ``policy_for(hover_thrust)`` along the spiral, log; the FlightResult."""
-    from ddpi_mav.offboard.streamer import StreamConfig
+    from ddpi_mav.offboard.plan import StreamConfig
 
     config = StreamConfig(rate_hz=plan.rate_hz, inner=inner, progress_period_wall_s=0.25)
     with embedded_stub(plan.speed, plan.seed, plan.stub) as url:

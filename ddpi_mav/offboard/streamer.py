@@ -27,17 +27,16 @@ from typing import Any
 import numpy as np
 
 from ddpi_mav.errors import DdpiError, LinkError
-from ddpi_mav.flightlog import schema as topics
 from ddpi_mav.link.vehicle import TelemetryTimeout
-from ddpi_mav.offboard.control import CascadeController, StepOutput, VehicleState, echo_values, setpoint_from
-from ddpi_mav.offboard.plan import (  # noqa: F401 - re-exported: StreamConfig & co. lived here first
-    CLOCK_STREAMS, DEFAULT_TELEMETRY_RATES_HZ, FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time,
-    plan_flight, request_telemetry, telemetry_requests,
-)
+from ddpi_mav.offboard.control import CascadeController, VehicleState, echo_values, setpoint_from
+from ddpi_mav.offboard.plan import FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time
 from ddpi_mav.offboard.safety import StopReason, check_mode
+from ddpi_mav.offboard.step_log import write_step
+from ddpi_mav.offboard.stopping import disarm_if_grounded, request_stop
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
 from ddpi_mav.samples import SetpointSample
+
 
 class Streamer:
     """One flight; build it and ``await streamer.run()``. See the module docstring."""
@@ -216,27 +215,10 @@ class Streamer:
         if t_track is not None:
             self._errors.append((t_track, float(np.linalg.norm(state.p_ned_m - ref.p_ned_m))))
         if self.log is not None:
-            self._log_step(state, setpoint, ref, out, t_track)
+            v = self.vehicle
+            write_step(self.log, self.phase, state, setpoint, ref, out, t_track, self.controller.exploration,
+                       (v.attitude.t_boot_s, v.position.t_boot_s))
         self._report(state.t_boot_s)
-
-    def _log_step(self, state: VehicleState, sp: SetpointSample, ref: ReferencePoint, out: StepOutput,
-                  t_track: float | None) -> None:
-        log, t, now = self.log, state.t_boot_s, sp.t_send_ns
-        log.write_setpoint(sp)
-        log.write(topics.REFERENCE_TOPIC, {
-            "t_boot_s": t, "t_send_ns": now, "phase": self.phase, "t_ref_s": t_track,
-            "p_ned_m": ref.p_ned_m, "v_ned_m_s": ref.v_ned_m_s, "a_ned_m_s2": ref.a_ned_m_s2,
-            "yaw_d_rad": float(ref.yaw_rad), "euler_d_rad": out.euler_d_rad, "euler_rate_d_rad_s": out.euler_rate_d_rad_s,
-            "u_p_cmd_ned_m_s2": out.u_p_cmd_ned_m_s2, "u_p_ned_m_s2": out.u_p_ned_m_s2, "saturated": out.saturated,
-            "t_attitude_s": self.vehicle.attitude.t_boot_s, "t_position_s": self.vehicle.position.t_boot_s,
-        }, now)
-        exploration = self.controller.exploration
-        if t_track is not None and exploration.position is not None:
-            log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "position", "value": out.excitation_position,
-                                                "t_explore_s": t_track}, now)
-        if t_track is not None and exploration.attitude is not None and out.excitation_attitude is not None:
-            log.write(topics.EXCITATION_TOPIC, {"t_boot_s": t, "loop": "attitude",
-                                                "value": out.excitation_attitude, "t_explore_s": t_track}, now)
 
     def _report(self, t_s: float) -> None:
         """Progress at vehicle time ``t_s``: the phase, the time into it, the tracking error, the rate."""
@@ -275,38 +257,15 @@ class Streamer:
 
     # -- stopping ----------------------------------------------------------------------------------
     async def _request_stop(self, reason: StopReason) -> str:
-        """Ask for HOLD/LAND (bounded); the outcome as text (never raises).
-
-        After OFFBOARD_LEFT nothing is requested: a pilot or the autopilot's failsafe chose the
-        new mode, and the companion must not take the vehicle back from them.
-        """
-        if reason is StopReason.OFFBOARD_LEFT:
-            return f"not requested: the vehicle is in {self.vehicle.mode}, chosen by someone else"
-        return await self._bounded(self.commander.stop(self.config.stop_mode), reason)
-
-    async def _bounded(self, command: Any, reason: StopReason) -> str:
-        """Await a stop-time command within ``stop_timeout_wall_s`` (0.5 s after LINK_LOST: one try)."""
-        timeout = self.config.stop_timeout_wall_s
-        if reason is StopReason.LINK_LOST:
-            timeout = min(0.5, timeout)  # the link is most likely gone
-        try:
-            await asyncio.wait_for(command, timeout)
-            return "ok"
-        except asyncio.TimeoutError:
-            return f"no answer within {timeout:g} s"
-        except DdpiError as error:
-            return f"failed: {error}"
+        """Ask for HOLD/LAND (bounded; see ``stopping.request_stop``); the outcome as text."""
+        return await request_stop(self.commander, self.config.stop_mode, self.vehicle.mode,
+                                  self.config.stop_timeout_wall_s, reason)
 
     async def _disarm_if_grounded(self, reason: StopReason) -> str:
-        """Disarm a vehicle this flight armed and never flew (OFFBOARD never engaged); the outcome as text.
-
-        E.g. OFFBOARD_REJECTED after arming (PX4 >= 1.14 with ``--inner torque``) would otherwise leave
-        it armed on the ground until the autopilot's own auto-disarm.
-        """
+        """Disarm a vehicle this flight armed and never flew (``stopping.disarm_if_grounded``)."""
         armed_by_us = self._armed_before is False and (self.armed_here or self.vehicle.armed)  # also if cut short
-        if not armed_by_us or self.engaged:
-            return "not needed"
-        result = await self._bounded(self.commander.disarm(), reason)
+        result = await disarm_if_grounded(self.commander, armed_by_us, self.engaged, self.config.stop_timeout_wall_s,
+                                          reason)
         if result == "ok":
             self._event("disarmed")
         return result
