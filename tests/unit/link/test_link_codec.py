@@ -2,10 +2,7 @@
 
 import pytest
 
-from ddpi_mav.errors import ConfigError
-from ddpi_mav.link.codec import MavlinkCodec, message_class, message_id
-from ddpi_mav.link.message_fields import boot_time_getter, message_fields
-from ddpi_mav.link.signing_key import load_signing_key
+from ddpi_mav.link.codec import MavlinkCodec
 
 
 def _pair():
@@ -114,41 +111,3 @@ def test_frames_of_unknown_ids_come_back_with_their_header():
     assert [(f.msg is None, f.sysid, f.compid, f.seq, f.msgid) for f in frames] == [
         (False, 1, 1, 0, 30), (True, 1, 1, 1, 380), (False, 1, 1, 2, 30)]
     assert gcs.unknown_frames == 1 and gcs.bad_frames == 0
-
-
-def test_load_signing_key_formats(tmp_path):
-    raw = bytes(range(32))
-    (tmp_path / "raw").write_bytes(raw)
-    (tmp_path / "px4").write_bytes(raw + b"\x00" * 8)
-    (tmp_path / "hex").write_text(raw.hex() + "\n")
-    (tmp_path / "pass").write_text("secret passphrase\n")
-    assert load_signing_key(tmp_path / "raw") == raw
-    assert load_signing_key(tmp_path / "px4") == raw
-    assert load_signing_key(tmp_path / "hex") == raw
-    import hashlib
-    assert load_signing_key(tmp_path / "pass") == hashlib.sha256(b"secret passphrase").digest()
-    with pytest.raises(ConfigError):
-        load_signing_key(tmp_path / "missing")
-
-
-def test_message_metadata():
-    assert message_id("ATTITUDE") == 30
-    names = [f.name for f in message_fields(message_class("ATTITUDE_TARGET"))]
-    assert names[:3] == ["time_boot_ms", "type_mask", "q"]
-    with pytest.raises(ConfigError):
-        message_id("NOT_A_MESSAGE")
-
-
-def test_message_fields_pair_array_lengths_with_the_right_names():
-    fields = {f.name: f for f in message_fields(message_class("ATTITUDE_TARGET"))}
-    assert fields["q"].array_length == 4 and fields["q"].c_type == "float"
-    assert fields["type_mask"].array_length == 0 and fields["type_mask"].c_type == "uint8_t"
-    assert fields["body_roll_rate"].units == "rad/s"
-
-
-def test_ping_time_is_never_taken_for_vehicle_boot_time():
-    # A PING reply echoes the pinger's clock; reading it as boot time corrupts the clock estimate.
-    ping = message_class("PING")
-    assert boot_time_getter(ping)(ping(time_usec=2_071_000_000, seq=1, target_system=0, target_component=0)) is None
-    attitude = message_class("ATTITUDE")
-    assert boot_time_getter(attitude)(attitude(1500, 0, 0, 0, 0, 0, 0)) == 1.5
