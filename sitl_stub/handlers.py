@@ -1,7 +1,7 @@
 """Incoming MAVLink messages -> engine actions (PX4 semantics, PX4_CONTRACT.md sections 3 and 5).
 
-Every handler takes the engine and the message and returns the number of offboard set-points it
-accepted (0 or 1), which lockstep time uses.
+Every handler takes the engine (as a ``handler_context.HandlerContext``) and the message and returns the
+number of offboard set-points it accepted (0 or 1), which lockstep time uses.
 """
 
 from __future__ import annotations
