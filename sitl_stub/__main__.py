@@ -18,11 +18,15 @@ from __future__ import annotations
 import argparse
 import math
 import signal
+from dataclasses import astuple
 import sys
+from importlib import metadata
 from typing import Any
 
+from sitl_stub.cli_help import ListAction, add_alias, finite, format_value, make_parser
 from sitl_stub.codec import read_signing_key
-from sitl_stub.params import ConfigError, VehicleParams, add_vehicle_arguments, apply_vehicle_arguments, read_toml
+from sitl_stub.params import (FLAG_KEYS, ConfigError, VehicleParams, add_vehicle_arguments, apply_vehicle_arguments,
+                              read_toml)
 from sitl_stub.server import StubConfig, StubServer
 from sitl_stub.telemetry import Home
 
@@ -49,6 +53,13 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    value = finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
 def _fraction(text: str) -> float:
     value = float(text)
     if not 0 <= value < 1:
@@ -65,34 +76,60 @@ def _param(text: str) -> tuple[str, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sitl-stub", description="A PX4-style quadrotor over MAVLink/UDP.")
-    p.add_argument("--bind", type=host_port, help="address to listen on (default 127.0.0.1:14580)")
-    p.add_argument("--gcs", type=host_port, help="where to send until a peer is heard (default 127.0.0.1:14540)")
+    p = make_parser("sitl-stub", "A PX4-style quadrotor over MAVLink/UDP. Lists are comma-separated (N,E,D); "
+                    "flags override the --config TOML file, which overrides the defaults.")
+    d = StubConfig()  # the defaults the help states
+    p.add_argument("--version", action="version", version=f"sitl-stub {_version()}")
+    p.add_argument("--bind", type=host_port, metavar="HOST:PORT",
+                   help=f"address to listen on, port 0 = any free port (default: {_address(d.bind)})")
+    p.add_argument("--gcs", type=host_port, metavar="HOST:PORT",
+                   help=f"where to send until a peer is heard (default: {_address(d.gcs)})")
     time_mode = p.add_mutually_exclusive_group()
-    time_mode.add_argument("--speed", type=_positive, help="simulated time runs F x wall time (default 1)")
+    time_mode.add_argument("--speed", type=_positive, metavar="F",
+                           help=f"simulated time runs F x wall time, a factor (default: {d.speed:g})")
     time_mode.add_argument("--lockstep", action="store_true", default=None,
-                           help="simulated time advances only when a set-point arrives")
-    p.add_argument("--lockstep-step-s", type=_positive, help="simulated time per set-point in lockstep (default 0.01)")
-    p.add_argument("--min-wake-s", type=float, help="accelerated time: run physics in batches of at least this "
-                   "much wall time (default 0.001; 0 = wake for every step, more CPU)")
-    p.add_argument("--seed", type=int, help="seed of sensor noise and simulated loss (default 0)")
-    p.add_argument("--loss", type=_fraction, help="fraction of outgoing datagrams dropped (default 0)")
-    p.add_argument("--physics-rate-hz", type=float, choices=(500.0, 1000.0), help="physics rate (default 500)")
-    p.add_argument("--home", type=float, nargs=3, metavar=("LAT_DEG", "LON_DEG", "ALT_M"), help="local origin")
-    p.add_argument("--signing-key", dest="signing_key_file", metavar="FILE",
-                   help="MAVLink 2 signing key file (32 bytes, 64 hex digits or a passphrase)")
-    p.add_argument("--signing-key-file", dest="signing_key_file", help=argparse.SUPPRESS)  # former name
+                           help="simulated time advances only when a set-point arrives (default: off, real time)")
+    p.add_argument("--lockstep-step-s", type=_positive, metavar="S",
+                   help=f"simulated time per set-point in lockstep, s (default: {d.lockstep_step_s:g})")
+    p.add_argument("--min-wake-s", type=_non_negative, metavar="S",
+                   help="accelerated time: run physics in batches of at least this much wall time, s "
+                   f"(default: {d.min_wake_s:g}; 0 = wake for every step, more CPU)")
+    p.add_argument("--seed", type=int, metavar="N", help=f"seed of sensor noise and simulated loss, an integer (default: {d.seed})")
+    p.add_argument("--loss", type=_fraction, metavar="P",
+                   help=f"fraction of outgoing datagrams dropped, 0..1 (default: {d.loss:g})")
+    p.add_argument("--physics-rate-hz", type=float, choices=(500.0, 1000.0), metavar="HZ",
+                   help=f"physics steps per second, 500 or 1000 Hz (default: {d.physics_rate_hz:g})")
+    p.add_argument("--home", action=ListAction, count=3, metavar="LAT_DEG,LON_DEG,ALT_M",
+                   help="global position of the local origin: latitude, longitude in deg, altitude in m "
+                   f"(default: {format_value(astuple(d.home))}, PX4's SITL home)")
+    key = p.add_argument("--signing-key", dest="signing_key_file", metavar="FILE",
+                         help="MAVLink 2 signing key file (32 bytes, 64 hex digits or a passphrase); "
+                         "default: no signing")
+    add_alias(p, "--signing-key-file", key)
     p.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
-                   help="set a PX4 parameter at start, e.g. COM_OF_LOSS_T=1.0 (repeatable)")
-    p.add_argument("--config", help="TOML file with [vehicle], [server] and [params] tables")
+                   help="set a PX4 parameter at start, e.g. COM_OF_LOSS_T=1.0 (repeatable; default: none, "
+                   "PX4's defaults)")
+    p.add_argument("--config", metavar="FILE.toml",
+                   help="TOML file with [vehicle], [server] and [params] tables (default: none)")
     add_vehicle_arguments(p)
     return p
+
+
+def _address(address: tuple[str, int] | None) -> str:
+    return "none" if address is None else f"{address[0]}:{address[1]}"
+
+
+def _version() -> str:
+    try:
+        return metadata.version("ddpi-mav")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def config_from_args(args: argparse.Namespace) -> StubConfig:
     """StubConfig from parsed flags and the optional TOML file (ConfigError on bad values)."""
     doc: dict[str, Any] = read_toml(args.config) if args.config else {}
-    unknown = set(doc) - {"vehicle", "server", "params"} - {f for f in VehicleParams.__dataclass_fields__} - {"noise"}
+    unknown = set(doc) - {"vehicle", "server", "params", "noise", *VehicleParams.__dataclass_fields__, *FLAG_KEYS}
     if unknown:
         raise ConfigError(f"{args.config}: unknown keys {sorted(unknown)}")
     table = doc.get("vehicle", {k: v for k, v in doc.items() if not isinstance(v, dict)})

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from sitl_stub.cli_help import ListAction, add_alias, finite, format_value
+
 GRAVITY_M_S2 = 9.80665
 
 # Reference sensor-noise profile scaled by ``--noise LEVEL`` (1 = an EKF-like output).
@@ -30,6 +32,10 @@ PROFILE_PLANTS: dict[str, dict[str, Any]] = {
             "max_torque_nm": (2.0, 2.0, 0.2), "motor_tau_s": 0.05, "drag_linear_n_s_m": 1.0,
             "drag_angular_nm_s_rad": 0.025},
 }
+
+
+#: TOML keys spelled as the flags are (``--thrust-max-n``) -> the field they set
+FLAG_KEYS = {"thrust_max_n": "max_thrust_n", "torque_max_nm": "max_torque_nm"}
 
 
 class ConfigError(ValueError):
@@ -112,8 +118,10 @@ class VehicleParams:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], base: "VehicleParams | None" = None) -> "VehicleParams":
-        """Parameters from a dict of field names (e.g. a TOML table); ``noise`` = level of NOISE_PROFILE."""
-        data = dict(data)
+        """Parameters from a dict of field names (e.g. a TOML table); ``noise`` = level of NOISE_PROFILE.
+
+        A flag's name with ``_`` for ``-`` is a key too (``thrust_max_n`` for ``max_thrust_n``)."""
+        data = {FLAG_KEYS.get(k, k): v for k, v in data.items()}
         if base is None and "profile" in data:
             base = cls.for_profile(str(data["profile"]))
         changes: dict[str, Any] = {}
@@ -140,52 +148,56 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"cannot read config {path}: {exc}") from exc
 
 
-# (flag, field, nargs, help) for every plant parameter.
+# (flag, field, help) for every plant parameter; a 3-vector is a comma-separated list.
 _FLAGS = (
-    ("--mass-kg", "mass_kg", None, "vehicle mass the learner may know (kg)"),
-    ("--inertia-kgm2", "inertia_kgm2", 3, "principal inertia IXX IYY IZZ (kg m^2)"),
-    ("--arm-length-m", "arm_length_m", None, "arm length (m; reported as SIM_ARM_L)"),
-    ("--payload-kg", "payload_kg", None, "extra payload mass the learner is not told about (kg)"),
-    ("--max-thrust-n", "max_thrust_n", None, "total thrust at normalised thrust 1 (N)"),
-    ("--max-torque-nm", "max_torque_nm", 3, "torques R P Y at normalised control +-1 (N m)"),
-    ("--motor-tau-s", "motor_tau_s", None, "first-order actuator time constant (s)"),
-    ("--drag-linear", "drag_linear_n_s_m", None, "linear drag on air-relative velocity (N s/m)"),
-    ("--drag-angular", "drag_angular_nm_s_rad", None, "angular damping (N m s/rad)"),
-    ("--noise-pos-m", "noise_pos_m", None, "position noise sigma on published states (m)"),
-    ("--noise-vel-m-s", "noise_vel_m_s", None, "velocity noise sigma (m/s)"),
-    ("--noise-att-rad", "noise_att_rad", None, "attitude noise sigma per Euler angle (rad)"),
-    ("--noise-rate-rad-s", "noise_rate_rad_s", None, "body-rate noise sigma (rad/s)"),
-    ("--wind-ned-m-s", "wind_ned_m_s", 3, "wind N E D (m/s; acts through linear drag)"),
-    ("--gravity-m-s2", "gravity_m_s2", None, "gravity (m/s^2)"),
-    ("--estimate-errors", "estimate_errors", None, "--profile px4: scale of the estimator's errors (attitude and "
+    ("--mass-kg", "mass_kg", "vehicle mass the learner may know, kg"),
+    ("--inertia-kgm2", "inertia_kgm2", "principal inertia IXX,IYY,IZZ, kg m^2"),
+    ("--arm-length-m", "arm_length_m", "arm length, m (reported as SIM_ARM_L)"),
+    ("--payload-kg", "payload_kg", "extra payload mass the learner is not told about, kg"),
+    ("--thrust-max-n", "max_thrust_n", "total thrust at normalised thrust 1, N"),
+    ("--torque-max-nm", "max_torque_nm", "torques R,P,Y at normalised control +-1, N m"),
+    ("--motor-tau-s", "motor_tau_s", "first-order actuator time constant, s"),
+    ("--drag-linear-n-s-m", "drag_linear_n_s_m", "linear drag on the air-relative velocity, N s/m"),
+    ("--drag-angular-nm-s-rad", "drag_angular_nm_s_rad", "angular damping, N m s/rad"),
+    ("--noise-pos-m", "noise_pos_m", "position noise sigma on the published states, m"),
+    ("--noise-vel-m-s", "noise_vel_m_s", "velocity noise sigma, m/s"),
+    ("--noise-att-rad", "noise_att_rad", "attitude noise sigma per Euler angle, rad"),
+    ("--noise-rate-rad-s", "noise_rate_rad_s", "body-rate noise sigma, rad/s"),
+    ("--wind-ned-m-s", "wind_ned_m_s", "wind N,E,D, m/s (acts through the linear drag)"),
+    ("--gravity-m-s2", "gravity_m_s2", "gravity, m/s^2"),
+    ("--estimate-errors", "estimate_errors", "--profile px4: scale factor of the estimator's errors (attitude and "
      "velocity biases, position wander) and IMU noise; 0 = the estimate is the true state"),
 )
+#: former spelling -> current flag (the former list syntax, three separate values, is accepted too)
+FORMER_FLAGS = {"--max-thrust-n": "--thrust-max-n", "--max-torque-nm": "--torque-max-nm",
+                "--drag-linear": "--drag-linear-n-s-m", "--drag-angular": "--drag-angular-nm-s-rad"}
+_VECTORS = {"inertia_kgm2": "IXX,IYY,IZZ", "max_torque_nm": "R,P,Y", "wind_ned_m_s": "N,E,D"}
 
 
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
+def _default_text(field: str) -> str:
+    """``default 2 (--profile px4: 1)``: the ideal vehicle's value and the px4 profile's when it differs."""
+    ideal, px4 = (getattr(VehicleParams.for_profile(p), field) for p in ("ideal", "px4"))
+    text = f"default: {format_value(ideal)}"
+    return text if px4 == ideal else f"{text} (--profile px4: {format_value(px4)})"
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add one flag per plant parameter (default None = keep the TOML/default value)."""
+    """Add one flag per plant parameter (default: None = keep the TOML/profile value)."""
     group = parser.add_argument_group("vehicle (plant) parameters")
-    metavars = {"inertia_kgm2": ("IXX", "IYY", "IZZ"), "max_torque_nm": ("R", "P", "Y"), "wind_ned_m_s": ("N", "E", "D")}
-    for flag, field, nargs, text in _FLAGS:
-        default = getattr(VehicleParams(), field)
-        group.add_argument(flag, dest=field, nargs=nargs, type=_finite, default=None, metavar=metavars.get(field, "X"),
-                           help=f"{text}; default {default}")
+    actions = {}
+    for flag, field, text in _FLAGS:
+        kw: dict[str, Any] = ({"action": ListAction, "count": 3, "metavar": _VECTORS[field]} if field in _VECTORS
+                              else {"type": finite, "metavar": "X"})
+        actions[flag] = group.add_argument(flag, dest=field, default=None, help=f"{text}; {_default_text(field)}", **kw)
+    for old, new in FORMER_FLAGS.items():
+        add_alias(group, old, actions[new])
     group.add_argument("--profile", choices=tuple(PROFILE_PLANTS), default=None,
                        help="vehicle and autopilot: ideal (the seed's quadrotor, default) or px4 (PX4 v1.14 SITL "
                        "with SIH: its plant, controllers, estimates and streams); the other flags compose with it")
-    group.add_argument("--noise", dest="noise", type=_finite, default=None,
-                       help="noise level scaling the profile " + ", ".join(f"{k}={v}" for k, v in NOISE_PROFILE.items())
-                       + " (the specific --noise-* flags win)")
+    group.add_argument("--noise", dest="noise", type=finite, default=None, metavar="LEVEL",
+                       help="noise level, a factor scaling the profile "
+                       + ", ".join(f"{k}={v}" for k, v in NOISE_PROFILE.items())
+                       + " (the specific --noise-* flags win); default: 0 (none)")
 
 
 def apply_vehicle_arguments(params: VehicleParams, args: argparse.Namespace) -> VehicleParams:
@@ -193,7 +205,7 @@ def apply_vehicle_arguments(params: VehicleParams, args: argparse.Namespace) -> 
     changes: dict[str, Any] = {}
     if getattr(args, "noise", None) is not None:
         changes.update({k: v * args.noise for k, v in NOISE_PROFILE.items()})
-    for _flag, field, _nargs, _text in _FLAGS:
+    for _flag, field, _text in _FLAGS:
         value = getattr(args, field, None)
         if value is not None:
             changes[field] = tuple(value) if isinstance(value, list) else value

@@ -84,7 +84,7 @@ def test_toml_config_and_flags_reach_the_vehicle(tmp_path):
     cfg = tmp_path / "stub.toml"
     cfg.write_text('[vehicle]\nmass_kg = 2.5\npayload_kg = 0.1\n[params]\nCOM_OF_LOSS_T = 0.5\n[server]\nspeed = 2.0\n')
     peer = Peer()
-    proc, banner = _run(peer, "--config", str(cfg), "--max-thrust-n", "50", "--param", "MIS_TAKEOFF_ALT=4")
+    proc, banner = _run(peer, "--config", str(cfg), "--thrust-max-n", "50", "--param", "MIS_TAKEOFF_ALT=4")
     try:
         assert "speed x2" in banner and f"hover thrust {2.6 * 9.80665 / 50:.6f}" in banner
         peer.wait("HEARTBEAT")

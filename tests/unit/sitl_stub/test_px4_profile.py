@@ -71,7 +71,7 @@ def test_px4_parameters_are_readable_and_change_the_controllers():
 
 
 def test_profile_composes_with_other_flags_and_toml(tmp_path):
-    args = build_parser().parse_args(["--profile", "px4", "--mass-kg", "1.5", "--wind-ned-m-s", "1", "0", "0",
+    args = build_parser().parse_args(["--profile", "px4", "--mass-kg", "1.5", "--wind-ned-m-s", "1,0,0",
                                       "--lockstep"])
     c = config_from_args(args)
     assert (c.params.profile, c.params.mass_kg, c.params.inertia_kgm2, c.params.wind_ned_m_s, c.lockstep) == \

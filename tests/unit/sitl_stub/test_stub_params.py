@@ -45,8 +45,8 @@ def test_toml_vehicle_table_or_top_level_and_unknown_keys(tmp_path):
 def test_every_field_has_a_flag_and_flags_override():
     parser = argparse.ArgumentParser()
     add_vehicle_arguments(parser)
-    args = parser.parse_args(["--mass-kg", "3", "--inertia-kgm2", "1", "2", "3", "--noise", "1",
-                              "--noise-att-rad", "0.5", "--wind-ned-m-s", "1", "0", "0"])
+    args = parser.parse_args(["--mass-kg", "3", "--inertia-kgm2", "1,2,3", "--noise", "1",
+                              "--noise-att-rad", "0.5", "--wind-ned-m-s", "1,0,0"])
     p = apply_vehicle_arguments(VehicleParams(payload_kg=0.1), args)
     assert p.mass_kg == 3 and p.inertia_kgm2 == (1, 2, 3) and p.payload_kg == 0.1
     assert p.noise_pos_m == 0.01 and p.noise_att_rad == 0.5 and p.wind_ned_m_s == (1, 0, 0)
