@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from ddpi_mav import __version__
 from ddpi_mav.errors import DdpiError
+from sitl_stub.cli_help import make_parser
 
 #: subcommand name -> (module, one-line help shown by ``ddpi-mav --help``)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -31,22 +32,19 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def _top_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="ddpi-mav",
-        description="Data-driven policy iteration for PX4-style quadrotors over MAVLink.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="commands:\n" + "\n".join(f"  {n:<9} {h}" for n, (_, h) in COMMANDS.items()),
-    )
+    parser = make_parser("ddpi-mav", "Data-driven policy iteration for PX4-style quadrotors over MAVLink.",
+                         epilog="commands (ddpi-mav COMMAND --help for its flags):\n"
+                         + "\n".join(f"  {n:<9} {h}" for n, (_, h) in COMMANDS.items()))
     parser.add_argument("--version", action="version", version=f"ddpi-mav {__version__}")
     parser.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("command", choices=list(COMMANDS), metavar="COMMAND", help="see below")
+    parser.add_argument("command", choices=list(COMMANDS), metavar="COMMAND", help="one of the commands below")
     return parser
 
 
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
     """The argument parser of one subcommand and its handler module."""
     module = importlib.import_module(COMMANDS[name][0])
-    parser = argparse.ArgumentParser(prog=f"ddpi-mav {name}", description=module.HELP)
+    parser = make_parser(f"ddpi-mav {name}", module.HELP)
     parser.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
     module.add_arguments(parser)
     return parser, module

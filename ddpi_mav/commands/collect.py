@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from ddpi_mav.offboard import options
 from ddpi_mav.quad.behaviour import make_exploration
+from sitl_stub.cli_help import add_alias
 
 HELP = ("Fly the PD behaviour policy plus seeded sum-of-sines exploration along a reference, offboard, "
         "and log telemetry, set-points, reference and excitation to an MCAP file for `ddpi-mav train`.")
@@ -62,20 +63,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_pd_arguments(parser)
     g = parser.add_argument_group("exploration: sum_{m=1}^{count} amp sin(w_m t), w_m ~ U(band), per axis "
                                   "(defaults depend on --inner)")
-    g.add_argument("--explore-pos-amp", type=options.non_negative, default=None,
-                   help=f"per-sine amplitude on u_p, m/s^2 (default: {_by_inner('pos_amp_m_s2')})")
-    g.add_argument("--explore-down-amp", type=options.non_negative, default=None,
-                   help="per-sine amplitude on the down axis of u_p, m/s^2 (default: "
-                        + ", ".join(f"{i} {'as --explore-pos-amp' if d.down_amp_m_s2 is None else d.down_amp_m_s2}"
-                                    for i, d in DEFAULTS.items()) + "; as --explore-pos-amp when that is given. The "
-                        "down axis moves the thrust, which modulates the horizontal response through the attitude loop)")
-    g.add_argument("--explore-att-amp", type=options.non_negative, default=TORQUE.att_amp,
-                   help=f"per-sine amplitude on the torques (--inner torque), normalised (default {TORQUE.att_amp})")
-    g.add_argument("--explore-count", type=int, default=None, help=f"sines per axis (default: {_by_inner('count')})")
+    pos = g.add_argument("--explore-pos-amp-m-s2", dest="explore_pos_amp", type=options.non_negative, default=None,
+                         metavar="A", help=f"per-sine amplitude on u_p, m/s^2 (default: {_by_inner('pos_amp_m_s2')})")
+    add_alias(g, "--explore-pos-amp", pos)
+    down = g.add_argument(
+        "--explore-down-amp-m-s2", dest="explore_down_amp", type=options.non_negative, default=None, metavar="A",
+        help="per-sine amplitude on the down axis of u_p, m/s^2 (default: "
+             + ", ".join(f"{i} {'as --explore-pos-amp-m-s2' if d.down_amp_m_s2 is None else d.down_amp_m_s2}"
+                         for i, d in DEFAULTS.items()) + "; as --explore-pos-amp-m-s2 when that is given. The "
+             "down axis moves the thrust, which modulates the horizontal response through the attitude loop)")
+    add_alias(g, "--explore-down-amp", down)
+    g.add_argument("--explore-att-amp", type=options.non_negative, default=TORQUE.att_amp, metavar="A",
+                   help="per-sine amplitude on the torques (--inner torque), normalised torque")
+    g.add_argument("--explore-count", type=int, default=None, metavar="N",
+                   help=f"sines per axis, an integer (default: {_by_inner('count')})")
     g.add_argument("--explore-band-rad-s", type=options.floats(2), default=None, metavar="LO,HI",
                    help="band of the frequencies, rad/s (default: "
                         + ", ".join(f"{i} {d.band_rad_s[0]:g},{d.band_rad_s[1]:g}" for i, d in DEFAULTS.items()) + ")")
-    g.add_argument("--seed", type=int, default=0, help="seed of the exploration frequencies")
+    g.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the exploration frequencies, an integer")
 
 
 def exploration_from_args(args: argparse.Namespace):
@@ -83,7 +88,7 @@ def exploration_from_args(args: argparse.Namespace):
     d = DEFAULTS[args.inner]
     pick = (lambda value, default: default if value is None else value)  # noqa: E731
     pos_amp = pick(args.explore_pos_amp, d.pos_amp_m_s2)
-    down_amp = d.down_amp_m_s2 if args.explore_pos_amp is None else None  # a given --explore-pos-amp: every axis
+    down_amp = d.down_amp_m_s2 if args.explore_pos_amp is None else None  # a given --explore-pos-amp-m-s2: every axis
     return make_exploration(pos_amp, args.explore_att_amp, pick(args.explore_count, d.count),
                             tuple(pick(args.explore_band_rad_s, d.band_rad_s)), args.seed,
                             down_amp=pick(args.explore_down_amp, down_amp))

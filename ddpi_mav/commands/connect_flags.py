@@ -14,6 +14,7 @@ from typing import Any
 
 from ddpi_mav.errors import ConfigError
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
+from sitl_stub.cli_help import add_alias
 
 IDENTITY_CHOICES = ("onboard", "gcs")
 
@@ -41,16 +42,17 @@ def mavlink_id(text: str) -> int:
 def add_connect_arguments(parser: Any, check_url: bool = True) -> None:
     """Add the connection flags to a parser or argument group (``check_url``: a bad URL is a usage error)."""
     parser.add_argument("--connect", type=connection_url if check_url else str, default=DEFAULT_URL, metavar="URL",
-                        help=f"udpin://HOST:PORT, udpout://HOST:PORT or udp://:PORT (default {DEFAULT_URL})")
+                        help=f"udpin://HOST:PORT, udpout://HOST:PORT or udp://:PORT (default: {DEFAULT_URL})")
     parser.add_argument("--sysid", type=mavlink_id, default=None, metavar="N",
-                        help="the vehicle's MAVLink system id (default: the first autopilot heard; "
+                        help="the vehicle's MAVLink system id, an integer 1..255 (default: the first autopilot heard; "
                              "a warning names every autopilot when more than one is heard)")
     parser.add_argument("--compid", type=mavlink_id, default=None, metavar="N",
-                        help="the autopilot's component id (default: the first autopilot of that system)")
-    parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                        help="the autopilot's component id, an integer 1..255 (default: the first autopilot of that "
+                             "system)")
+    key = parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (32 bytes, 64 hex digits or a passphrase); "
-                             "then only frames signed with it are accepted")
-    parser.add_argument("--signing-key-file", type=Path, dest="signing_key", help=argparse.SUPPRESS)
+                             "then only frames signed with it are accepted (default: no signing)")
+    add_alias(parser, "--signing-key-file", key)
     parser.add_argument("--identity", choices=IDENTITY_CHOICES, default="onboard",
                         help="our HEARTBEAT: onboard = MAV_TYPE_ONBOARD_CONTROLLER, component 191 of the "
                              "vehicle's system (default); gcs = MAV_TYPE_GCS 245/190 (see docs/link.md)")

@@ -13,18 +13,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ddpi_mav.demo import STUB_MODES
     from ddpi_mav.offboard.options import positive as _positive
 
-    parser.add_argument("-o", "--output", default="out", metavar="OUT", help="output folder (default out/)")
+    parser.add_argument("-o", "--output", default="out", metavar="OUT", help="output folder (default: out/)")
     parser.add_argument("--quick", action="store_true", help="shorter flights (30 s collect, 15 s flights), for CI")
-    parser.add_argument("--collect-s", type=_positive, default=None, help="collect duration, vehicle s (default 60)")
-    parser.add_argument("--fly-s", type=_positive, default=None, help="each flight's duration, vehicle s (default 30)")
+    parser.add_argument("--collect-s", type=_positive, default=None, metavar="S", help="collect duration, vehicle s (default: 60; --quick: 30)")
+    parser.add_argument("--fly-s", type=_positive, default=None, metavar="S", help="each flight's duration, vehicle s (default: 30; --quick: 15)")
     parser.add_argument("--speed", type=_positive, default=None,
-                        help="accelerated stub time, F x wall (default: lockstep, as fast as the loop closes)")
+                        metavar="F",
+                        help="accelerated stub time, a factor: F x wall time (default: lockstep, as fast as the loop closes)")
     parser.add_argument("--inner", choices=("torque", "autopilot", "both"), default=None,
                         help="inner loop of the learned/PD flights: torque (both learned loops fly), autopilot (the "
                              "position law on the autopilot's attitude controller) or both (default; --quick: torque)")
     parser.add_argument("--stub", choices=STUB_MODES, default="thread",
                         help="run the stub in a thread of this process (default) or as a child process")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the stub and the exploration")
+    parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the stub and the exploration, an integer")
 
 
 def run(args: argparse.Namespace) -> int:

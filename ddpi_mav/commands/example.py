@@ -1,7 +1,7 @@
 """``ddpi-mav example linear|nonlinear``: reproduce the seed paper's examples (§2.3) and beat them.
 
 The plant is simulated (scipy), driven by a PD behaviour input plus a sum of sines, sampled at
-``--rate-hz`` with optional timestamp jitter; the trainer sees only the samples. Linear: learned
+``--sample-rate-hz`` with optional timestamp jitter; the trainer sees only the samples. Linear: learned
 vs model-based (discounted ARE) P and K and their relative errors. Nonlinear: the closed-loop
 tracking error of the learned policy on the true plant, against the PD behaviour policy.
 """
@@ -15,6 +15,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from sitl_stub.cli_help import add_alias
 
 HELP = "reproduce the seed paper's linear / nonlinear examples (learned vs model-based answer)"
 DEFAULT_RATE_HZ = {"linear": 1000.0, "nonlinear": 100.0}
@@ -39,31 +41,42 @@ _positive = _number(0.0, low_open=True)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("which", choices=["linear", "nonlinear"], help="seed §2.3.1 (linear) or §2.3.2 (nonlinear)")
-    parser.add_argument("--rate-hz", type=_positive, default=None, help="sample rate (default 1000 linear, 100 nonlinear)")
-    parser.add_argument("--jitter", type=_number(0.0, 1.0), default=0.0, help="sample interval jitter, fraction: 0.3 = +-30%% (default 0)")
-    parser.add_argument("--lambda", dest="lam", type=_positive, default=0.01, help="discount lambda, 1/s (default 0.01)")
-    parser.add_argument("--duration-s", type=_positive, default=20.0, help="seconds of data (default 20)")
-    parser.add_argument("--seed", type=_number(0, cast=int), default=0, help="random seed of the exploration and jitter (default 0)")
+    rate = parser.add_argument("--sample-rate-hz", type=_positive, default=None, metavar="HZ",
+                               help="sample rate of the logged data, Hz (default: 1000 linear, 100 nonlinear)")
+    add_alias(parser, "--rate-hz", rate)
+    parser.add_argument("--jitter", type=_number(0.0, 1.0), default=0.0, metavar="F",
+                        help="sample interval jitter, a fraction: 0.3 = +-30%% (default: 0)")
+    parser.add_argument("--lambda", dest="lam", type=_positive, default=0.01, metavar="L",
+                        help="discount lambda, 1/s (default: 0.01)")
+    parser.add_argument("--duration-s", type=_positive, default=20.0, metavar="S", help="length of the data, s (default: 20)")
+    parser.add_argument("--seed", type=_number(0, cast=int), default=0, metavar="N",
+                        help="random seed of the exploration and jitter, an integer (default: 0)")
     parser.add_argument("--exploration", type=_number(0.0), default=1.0,
-                        help="amplitude of each of the 20 exploration sines (default 1; 0 = none, refused)")
+                        metavar="A",
+                        help="amplitude of each of the 20 exploration sines, in the plant's input unit (default: 1; 0 = none, "
+                             "refused)")
     parser.add_argument("--noise-pos", type=_number(0.0), default=0.0,
-                        help="measurement noise on the logged x1 (position-like), sigma relative to its RMS (default 0)")
+                        metavar="F",
+                        help="measurement noise on the logged x1 (position-like), sigma as a fraction of its RMS (default: 0)")
     parser.add_argument("--noise-vel", type=_number(0.0), default=0.0,
-                        help="measurement noise on the logged x2 (velocity-like), sigma relative to its RMS (default 0)")
+                        metavar="F",
+                        help="measurement noise on the logged x2 (velocity-like), sigma as a fraction of its RMS (default: 0)")
     parser.add_argument("--estimator", choices=["ols", "iv"], default="ols",
                         help="least squares (ols, default) or instrumental variables (iv: consistent under measurement "
                              "noise; by default 20-interval windows every interval)")
     parser.add_argument("--window-samples", type=_number(1, cast=int), default=None,
-                        help="integration window in sample intervals (default 1 for ols, 20 for iv)")
+                        metavar="N",
+                        help="integration window, an integer number of sample intervals (default: 1 for ols, 20 for iv)")
     parser.add_argument("--stride-samples", type=_number(1, cast=int), default=None,
-                        help="window spacing in sample intervals (default: the window for ols, 1 for iv)")
+                        metavar="N",
+                        help="window spacing, an integer number of sample intervals (default: the window for ols, 1 for iv)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the tables")
 
 
 def run(args: argparse.Namespace) -> int:
     from ddpi_mav.examples.runner import run_linear, run_nonlinear
 
-    rate = args.rate_hz if args.rate_hz is not None else DEFAULT_RATE_HZ[args.which]
+    rate = args.sample_rate_hz if args.sample_rate_hz is not None else DEFAULT_RATE_HZ[args.which]
     runner = run_linear if args.which == "linear" else run_nonlinear
     result = runner(rate_hz=rate, jitter=args.jitter, lam=args.lam, duration_s=args.duration_s, seed=args.seed,
                     exploration=args.exploration, noise_pos=args.noise_pos, noise_vel=args.noise_vel,

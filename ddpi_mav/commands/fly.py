@@ -16,10 +16,11 @@ HELP = ("Fly learned control laws (laws.json from `ddpi-mav train`), the PD base
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--laws", metavar="LAWS.json", help="learned laws; a loop without a law flies the PD")
+    which.add_argument("--laws", metavar="LAWS.json", help="learned laws; a loop without a law flies the PD (required: --laws or --policy)")
     which.add_argument("--policy", choices=("pd", "autopilot"),
                        help="pd: the PD behaviour policy (the baseline); autopilot: stream the reference as "
-                            "SET_POSITION_TARGET_LOCAL_NED and let the autopilot's position controller track it")
+                            "SET_POSITION_TARGET_LOCAL_NED and let the autopilot's position controller track it "
+                            "(required: --laws or --policy)")
     options.add_flight_arguments(parser, default_duration_s=30.0)
     options.add_pd_arguments(parser)
     parser.add_argument("--autopilot-setpoint", choices=AUTOPILOT_SETPOINTS, default="pva",

@@ -1,6 +1,6 @@
 """``ddpi-mav record``: record a vehicle's telemetry into an MCAP flight log.
 
-Passive: apart from the SET_MESSAGE_INTERVAL requests of ``--rate-hz`` it sends nothing
+Passive: apart from the SET_MESSAGE_INTERVAL requests of ``--message-rate-hz`` it sends nothing
 (on a ``udpout`` link, heartbeats until the vehicle answers, so it learns where to send).
 Records until ``--duration-s`` elapses or Ctrl-C / SIGTERM, then finishes the file and
 prints per-topic counts and rates, packets lost and bad frames.
@@ -23,6 +23,7 @@ from ddpi_mav.link.codec import message_id
 from ddpi_mav.link.url import parse_url
 from ddpi_mav.link.vehicle import Vehicle
 from ddpi_mav.recorder import TelemetryLogger
+from sitl_stub.cli_help import add_alias
 
 HELP = "record telemetry from a vehicle into an MCAP flight log"
 
@@ -54,11 +55,14 @@ def _rate(text: str) -> tuple[str, float]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_connect_arguments(parser, check_url=False)  # a bad URL: one-line error, exit 1 (run)
     parser.add_argument("-o", "--output", required=True, type=Path, metavar="FILE.mcap", help="output flight log")
-    parser.add_argument("--duration-s", type=_positive, default=None, help="stop after this many seconds")
-    parser.add_argument("--rate-hz", type=_rate, action="append", default=[], metavar="NAME=HZ",
-                        help="request a message rate, e.g. ATTITUDE=100 (repeatable)")
-    parser.add_argument("--heartbeat-timeout-s", type=_positive, default=10.0,
-                        help="give up if no autopilot is heard within this time (default 10, "
+    parser.add_argument("--duration-s", type=_positive, default=None, metavar="S",
+                        help="record for this long, wall s (default: until Ctrl-C or SIGTERM)")
+    rates = parser.add_argument("--message-rate-hz", type=_rate, action="append", default=[], metavar="NAME=HZ",
+                                help="ask the vehicle to send a message at a rate in Hz, e.g. ATTITUDE=100; 0 disables it "
+                                     "(repeatable; default: none, the vehicle's own rates)")
+    add_alias(parser, "--rate-hz", rates)
+    parser.add_argument("--heartbeat-timeout-s", type=_positive, default=10.0, metavar="S",
+                        help="give up if no autopilot is heard within this time, wall s (default: 10, "
                              "or the whole duration when that is shorter)")
     parser.add_argument("--all-components", action="store_true",
                         help="also log the other components of the vehicle's system")
@@ -88,7 +92,7 @@ async def _record(args: argparse.Namespace) -> str:
         t_heard = time.monotonic()
         log.add_metadata("ddpi", {"vehicle": {"sysid": vehicle.sysid, "compid": vehicle.compid}})
         log.write_event(vehicle.vehicle_time_s(), "record_start")
-        requests = [loop.create_task(_request(vehicle, n, hz)) for n, hz in args.rate_hz]
+        requests = [loop.create_task(_request(vehicle, n, hz)) for n, hz in args.message_rate_hz]
         end = None if args.duration_s is None else t_start + args.duration_s
         await _wait_stop(stop, end, logger)
         for task in requests:

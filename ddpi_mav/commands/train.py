@@ -17,6 +17,7 @@ import numpy as np
 from ddpi_mav.errors import ConfigError, DdpiError
 from ddpi_mav.quad import loops
 from ddpi_mav.quad.training import train_laws
+from sitl_stub.cli_help import format_value
 
 HELP = ("Learn the position and attitude tracking laws from flight logs (data-driven policy iteration, "
         "no vehicle model) and write them to a laws.json file.")
@@ -41,7 +42,7 @@ data: the attitude loop needs an --inner torque log with small position explorat
   exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop.
 noisy sensors: --smooth-hz 5 low-passes the measured states (zero phase, per segment) before training; off by
   default (on noise-free 15 s logs it costs position gain accuracy, 9e-4 -> 1.6e-2). With the stub's noise
-  (2 mm, 1 cm/s, 1 mrad, 5 mrad/s) it trains the position loop from logs with --explore-pos-amp 0.35 (none do without)."""
+  (2 mm, 1 cm/s, 1 mrad, 5 mrad/s) it trains the position loop from logs with --explore-pos-amp-m-s2 0.35 (none do without)."""
 
 
 def _number(text: str, zero_ok: bool) -> float:
@@ -82,47 +83,74 @@ def _per_loop(parse_value, name: str):
     return parse
 
 
+def _default(field: str) -> str:
+    """``default: position 0.01, attitude 0.01`` (one value when the loops agree), from :data:`loops.DEFAULTS`."""
+    values = {loop: _compact(getattr(s, field)) for loop, s in loops.DEFAULTS.items()}
+    if len(set(values.values())) == 1:
+        return f"default: {next(iter(values.values()))}"
+    return "default: " + ", ".join(f"{loop} {v}" for loop, v in values.items())
+
+
+def _compact(value: Any) -> str:
+    """A diagonal as ``--qe``/``--r`` take it (``100`` for 100 I, ``300,0.3`` per axis); a degree list by its top."""
+    if isinstance(value, tuple):
+        for n in (1, 2):
+            if len(value) % n == 0 and value == value[:n] * (len(value) // n):
+                return format_value(value[:n])
+        return format_value(value)
+    return format_value(value)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument("logs", nargs="+", metavar="LOG",
                         help="flight logs (collect); several combine. A PX4 ULog (.ulg) is merged with the MCAP log "
                              "of the same flight given with it (clocks aligned on the attitude)")
     parser.add_argument("-o", "--output", required=True, metavar="laws.json", help="laws file to write")
-    parser.add_argument("--loop", choices=("position", "attitude", "both"), default="both")
-    g = parser.add_argument_group("cost and approximators: override the defaults (README); [LOOP:] limits a value to one loop")
+    parser.add_argument("--loop", choices=("position", "attitude", "both"), default="both", help="the loops to learn")
+    g = parser.add_argument_group("cost and approximators: override the defaults (below); [LOOP:] limits a value to "
+                                  "one loop")
     g.add_argument("--lambda", dest="discount", action="append", type=_per_loop(_non_negative, "--lambda"), default=[],
-                   metavar="[LOOP:]L", help="discount lambda, 1/s")
+                   metavar="[LOOP:]L", help=f"discount lambda, 1/s ({_default('discount')})")
     g.add_argument("--qe", action="append", type=_per_loop(lambda t: loops.diagonal(t, 6, "--qe"), "--qe"), default=[],
-                   metavar="[LOOP:]Q", help="Q_e diagonal: one value (Q I6), 'value,rate' per axis, or six values")
+                   metavar="[LOOP:]Q", help="cost weights of the tracking error, the Q_e diagonal: one value (Q I6), 'value,rate' "
+                        f"per axis, or six values ({_default('Q_e')})")
     g.add_argument("--r", action="append", type=_per_loop(lambda t: loops.diagonal(t, 3, "--r"), "--r"), default=[],
-                   metavar="[LOOP:]R", help="R diagonal: one or three values")
-    g.add_argument("--critic-degree", type=_degree, default=None, metavar="D", help="critic polynomial degrees 2..D")
-    g.add_argument("--actor-degree", type=_degree, default=None, metavar="D", help="actor polynomial degrees 1..D")
-    g.add_argument("--window-s", type=_positive, default=None, metavar="T", help="integration window, s")
+                   metavar="[LOOP:]R", help=f"cost weights of the input, the R diagonal: one or three values ({_default('R')})")
+    g.add_argument("--critic-degree", type=_degree, default=None, metavar="D",
+                   help=f"critic polynomial degrees 2..D, an integer 1..4 ({_default('critic_degrees')})")
+    g.add_argument("--actor-degree", type=_degree, default=None, metavar="D",
+                   help=f"actor polynomial degrees 1..D, an integer 1..4 ({_default('actor_degrees')})")
+    g.add_argument("--window-s", type=_positive, default=None, metavar="T",
+                   help=f"integration window, s ({_default('window_s')}; the auto estimator on the commanded formulation: "
+                        f"{loops.DEFAULTS['position'].commanded_window_s:g})")
     g.add_argument("--smooth-hz", action="append", type=_per_loop(_non_negative, "--smooth-hz"), default=[],
-                   metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training (0 = off)")
+                   metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training, Hz (0 = off; "
+                                           f"{_default('smooth_hz')})")
     g.add_argument("--estimator", choices=("auto", "ols", "iv"), default=None,
                    help="auto (default): instrumental variables on 0.2 s windows for the commanded formulation, least "
                         "squares elsewhere; ols; or iv (instruments per --instruments)")
     g.add_argument("--instruments", choices=("exogenous", "lagged"), default=None,
                    help="iv: proxies from the logged exploration (default; lagged windows if the log has none) or "
                         "lagged windows of the estimates")
-    g.add_argument("--stride-s", type=_positive, default=None, metavar="S", help="spacing of window starts, s (overlap)")
-    g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S", help="iv: gap before the instrument window, s")
+    g.add_argument("--stride-s", type=_positive, default=None, metavar="S",
+                   help="spacing of window starts, s (default: the window, no overlap; the auto estimator on the "
+                        f"commanded formulation: {loops.DEFAULTS['position'].commanded_stride_s:g})")
+    g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S",
+                   help="iv: gap before the instrument window, s (default: one sample interval)")
     g.add_argument("--position-input", choices=("auto", "commanded", "realised"), default=None,
                    help="autopilot logs: learn from the commanded input with the inner loop's state, or from the realised "
                         "input (double integrator); auto (default) by the measured inner-loop lag (docs/autopilot_loop.md)")
     g.add_argument("--kinematic-hz", type=_non_negative, default=None, metavar="F",
-                   help="autopilot path: make the velocity consistent with the position below F Hz (default 0.5; 0 = off)")
+                   help="autopilot path: make the velocity consistent with the position below F Hz (default: 0.5; 0 = off)")
     g.add_argument("--consistent-data", choices=("auto", "on", "off"), default=None,
                    help="commanded formulation: make the data consistent (errors integrated from the realised acceleration, "
                         "horizontal data high-passed); auto (default): when the exploration is smaller than the estimates' "
                         "inconsistency or lies wholly above the high-pass (docs/autopilot_loop.md section 6)")
     g.add_argument("--observer-rad-s", type=_non_negative, default=None, metavar="W",
-                   help="consistent data: follow the estimates below W rad/s (default 0.2)")
+                   help="consistent data: follow the estimates below W rad/s (default: 0.2)")
     g.add_argument("--highpass-rad-s", type=_non_negative, default=None, metavar="W",
-                   help="consistent data: zero-phase high-pass of the horizontal data at W rad/s (default 1; 0 = off; no "
+                   help="consistent data: zero-phase high-pass of the horizontal data at W rad/s (default: 1; 0 = off; no "
                         "constant input is then learned on north and east)")
     g.add_argument("--pool-horizontal", choices=("auto", "off"), default=None,
                    help="commanded formulation: learn one law for north and east from both axes' data; auto (default): "
@@ -135,7 +163,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare-stub", nargs="?", const=True, default=None, metavar="STUB.toml",
                         help="compare the learned feedback gains with the discounted-ARE gains of the stub's true model "
                         "(autopilot-path logs: the px4 profile's inner loop projected onto 2 states, "
-                        "docs/autopilot_loop.md section 3)")
+                        "docs/autopilot_loop.md section 3); without a file: the stub's default vehicle "
+                        "(default: no comparison)")
     parser.add_argument("--allow-truncated", action="store_true", help="train on the recovered part of truncated logs")
     parser.add_argument("--keep-unconverged", action="store_true",
                         help="write a loop whose policy iteration did not converge (marked converged: false)")

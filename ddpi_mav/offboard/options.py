@@ -22,6 +22,8 @@ from ddpi_mav.offboard.plan import FlightResult, Progress, StreamConfig
 from ddpi_mav.offboard.timing import format_summary
 from ddpi_mav.quad.behaviour import AttitudePD, BehaviourPolicy, Exploration, Policy, PositionPD
 from ddpi_mav.quad.reference import REFERENCES, Reference, ReferenceSpec, make_reference
+from sitl_stub.cli_help import add_alias, split_list
+from sitl_stub.cli_help import finite as _number
 
 STATE_MESSAGES = ("ATTITUDE", "LOCAL_POSITION_NED")
 ECHO_MESSAGES = ("ATTITUDE_TARGET", "ACTUATOR_CONTROL_TARGET")
@@ -63,23 +65,11 @@ def unit_interval(text: str) -> float:
 
 
 def floats(n: int):
+    """argparse ``type=`` of ``n`` comma-separated finite numbers (a tuple)."""
     def parse(text: str) -> tuple[float, ...]:
-        parts = [p for p in text.replace(" ", "").split(",") if p]
-        if len(parts) != n:
-            raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}")
-        return tuple(_number(p) for p in parts)
+        return split_list(text, n)
     parse.__name__ = f"{n} numbers"
     return parse
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
 
 
 def one_line_usage_errors(parser: argparse.ArgumentParser) -> None:
@@ -95,51 +85,71 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
     g = parser.add_argument_group("vehicle and log")
     add_connect_arguments(g)
     g.add_argument("-o", "--output", required=True, metavar="FILE.mcap", help="flight log to write")
-    g.add_argument("--commander", choices=COMMANDERS, default="mavlink", help="command channel (default mavlink)")
-    g.add_argument("--heartbeat-timeout-s", type=positive, default=10.0, help="wait for the autopilot (s)")
+    g.add_argument("--commander", choices=COMMANDERS, default="mavlink",
+                   help="command channel: our own MAVLink commands or MAVSDK's Action/Offboard plugins")
+    g.add_argument("--heartbeat-timeout-s", type=positive, default=10.0, metavar="S",
+                   help="how long to wait for the autopilot's first heartbeat, wall s")
     t = parser.add_argument_group("trajectory (NED; the origin is relative to where the vehicle starts)")
-    t.add_argument("--trajectory", choices=list(REFERENCES), default="spiral")
-    t.add_argument("--duration-s", type=positive, default=default_duration_s, help="tracking time (vehicle s)")
-    t.add_argument("--radius-m", type=positive, default=2.0)
-    t.add_argument("--rate-rad-s", type=float, default=0.5, help="angular rate of spiral/circle/figure-eight")
-    t.add_argument("--climb-m-s", type=float, default=None, help="climb rate (default: spiral 0.8, others 0)")
-    t.add_argument("--speed-m-s", type=float, default=0.5, help="line speed")
-    t.add_argument("--heading-deg", type=float, default=0.0, help="line heading from north")
-    t.add_argument("--yaw-deg", type=float, default=0.0, help="yaw set-point")
-    t.add_argument("--takeoff-alt-m", type=non_negative, default=2.5, help="origin height above the start")
+    t.add_argument("--trajectory", choices=list(REFERENCES), default="spiral", help="reference shape")
+    t.add_argument("--duration-s", type=positive, default=default_duration_s, metavar="S",
+                   help="tracking time, vehicle s")
+    t.add_argument("--radius-m", type=positive, default=2.0, metavar="M",
+                   help="radius of the spiral/circle, north amplitude of the figure-eight, m")
+    t.add_argument("--rate-rad-s", type=float, default=0.5, metavar="W",
+                   help="angular rate of spiral/circle/figure-eight, rad/s")
+    t.add_argument("--climb-m-s", type=float, default=None, metavar="V",
+                   help="climb rate, m/s (default: spiral 0.8, others 0)")
+    t.add_argument("--speed-m-s", type=float, default=0.5, metavar="V", help="line speed, m/s")
+    t.add_argument("--heading-deg", type=float, default=0.0, metavar="DEG", help="line heading from north, deg")
+    t.add_argument("--yaw-deg", type=float, default=0.0, metavar="DEG", help="yaw set-point, deg")
+    t.add_argument("--takeoff-alt-m", type=non_negative, default=2.5, metavar="M",
+                   help="height of the trajectory's origin above the start, m")
     t.add_argument("--start-ned-m", type=floats(3), default=None, metavar="N,E,D",
-                   help="absolute NED origin of the trajectory (instead of relative to the start)")
+                   help="absolute NED origin of the trajectory, m (default: relative to the start, "
+                        "--takeoff-alt-m above it)")
     t.add_argument("--no-takeoff", action="store_true", help="no climb into the trajectory's start")
-    t.add_argument("--climb-speed-m-s", type=positive, default=1.0, help="speed of the climb to the start")
+    t.add_argument("--climb-speed-m-s", type=positive, default=1.0, metavar="V",
+                   help="speed of the climb to the start, m/s")
     s = parser.add_argument_group("streaming and safety")
     s.add_argument("--inner", choices=INNER_MODES, default="autopilot",
-                   help="autopilot: SET_ATTITUDE_TARGET; torque: SET_ACTUATOR_CONTROL_TARGET (default autopilot)")
-    s.add_argument("--rate-hz", type=rate_hz, default=100.0, help="set-point rate on the vehicle clock")
-    s.add_argument("--state-rate-hz", type=positive, default=250.0, help="ATTITUDE/LOCAL_POSITION_NED rate asked")
-    s.add_argument("--echo-rate-hz", type=positive, default=1000.0,
-                   help="ATTITUDE_TARGET/ACTUATOR_CONTROL_TARGET rate asked (above the set-point rate: one per set-point)")
-    s.add_argument("--tilt-max-deg", type=tilt_deg, default=35.0)
-    s.add_argument("--thrust-max", type=unit_interval, default=None, help="thrust cap (default 1)")
+                   help="autopilot: SET_ATTITUDE_TARGET (attitude and thrust); torque: SET_ACTUATOR_CONTROL_TARGET")
+    rate = s.add_argument("--setpoint-rate-hz", type=rate_hz, default=100.0, metavar="HZ",
+                          help="set-point rate on the vehicle clock, Hz, in (2, 500]")
+    add_alias(s, "--rate-hz", rate)
+    s.add_argument("--state-rate-hz", type=positive, default=250.0, metavar="HZ",
+                   help="ATTITUDE/LOCAL_POSITION_NED rate asked of the vehicle, Hz")
+    s.add_argument("--echo-rate-hz", type=positive, default=1000.0, metavar="HZ",
+                   help="ATTITUDE_TARGET/ACTUATOR_CONTROL_TARGET rate asked, Hz; above the set-point rate, so one "
+                        "echo per set-point")
+    s.add_argument("--tilt-max-deg", type=tilt_deg, default=35.0, metavar="DEG",
+                   help="tilt limit of the attitude set-point, deg, in (0, 90]")
+    s.add_argument("--thrust-max", type=unit_interval, default=None, metavar="T",
+                   help="cap of the normalised thrust, in (0, 1) (default: none, full thrust 1)")
     s.add_argument("--torque-max", type=floats(3), default=(1.0, 1.0, 1.0), metavar="R,P,Y",
-                   help="|normalised torque| caps, --inner torque (default 1,1,1)")
+                   help="caps of the normalised |torque| per axis, --inner torque")
     s.add_argument("--stop-mode", choices=("HOLD", "LAND"), default="HOLD", help="mode requested on every stop")
     s.add_argument("--geofence-ned-m", type=floats(6), default=None, metavar="NMIN,NMAX,EMIN,EMAX,DMIN,DMAX",
-                   help="absolute box (default: the planned path + --geofence-margin-m)")
-    s.add_argument("--geofence-margin-m", type=positive, default=5.0)
-    s.add_argument("--link-loss-s", type=positive, default=1.5, help="no heartbeat for this long: LINK_LOST")
+                   help="absolute NED box, m (default: the planned path + --geofence-margin-m)")
+    s.add_argument("--geofence-margin-m", type=positive, default=5.0, metavar="M",
+                   help="margin of the default geofence around the planned path, m")
+    s.add_argument("--link-loss-s", type=positive, default=1.5, metavar="S",
+                   help="no heartbeat for this long stops the flight (LINK_LOST), s")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def add_pd_arguments(parser: argparse.ArgumentParser) -> None:
     """Gains of the behaviour (PD) policy."""
     g = parser.add_argument_group("PD behaviour policy")
-    g.add_argument("--hover-thrust", type=unit_interval, default=None,
-                   help="normalised hover thrust (default: the vehicle's MPC_THR_HOVER, else 0.5)")
-    g.add_argument("--pos-gains", type=floats(2), default=(4.0, 4.0), metavar="KP,KD", help="1/s^2, 1/s")
+    g.add_argument("--hover-thrust", type=unit_interval, default=None, metavar="T",
+                   help="normalised hover thrust, in (0, 1) (default: the vehicle's MPC_THR_HOVER, else 0.5)")
+    g.add_argument("--pos-gains", type=floats(2), default=(4.0, 4.0), metavar="KP,KD",
+                   help="position PD gains, 1/s^2 and 1/s")
     g.add_argument("--pd-feedforward", action="store_true",
-                   help="add the reference acceleration to the position PD (off: the seed's PD)")
-    g.add_argument("--att-kp", type=floats(3), default=AttitudePD().kp, metavar="R,P,Y", help="torque per rad")
-    g.add_argument("--att-kd", type=floats(3), default=AttitudePD().kd, metavar="R,P,Y", help="torque per rad/s")
+                   help="add the reference acceleration to the position PD (the seed's PD has none)")
+    g.add_argument("--att-kp", type=floats(3), default=AttitudePD().kp, metavar="R,P,Y",
+                   help="attitude P gains, normalised torque per rad")
+    g.add_argument("--att-kd", type=floats(3), default=AttitudePD().kd, metavar="R,P,Y",
+                   help="attitude D gains, normalised torque per rad/s")
 
 
 def reference_from_args(args: argparse.Namespace) -> Reference:
@@ -159,7 +169,7 @@ def config_from_args(args: argparse.Namespace) -> StreamConfig:
         fence = Geofence((b[0], b[2], b[4]), (b[1], b[3], b[5]))
     rates = {name: args.state_rate_hz for name in STATE_MESSAGES}
     rates.update({name: args.echo_rate_hz for name in ECHO_MESSAGES})
-    return StreamConfig(rate_hz=args.rate_hz, inner=args.inner, limits=limits,
+    return StreamConfig(rate_hz=args.setpoint_rate_hz, inner=args.inner, limits=limits,
                         watchdog=Watchdog(link_loss_s=args.link_loss_s), takeoff=not args.no_takeoff,
                         climb_speed_m_s=args.climb_speed_m_s, origin_relative=args.start_ned_m is None,
                         stop_mode=args.stop_mode, telemetry_rates_hz=rates, geofence=fence,

@@ -31,7 +31,7 @@ def collected(request, tmp_path_factory):
     port = free_udp_port()
     with StubProcess(port, lockstep=True) as stub:
         result = run_cli("collect", "--connect", f"udpin://127.0.0.1:{port}", "--trajectory", "spiral",
-                         "--duration-s", str(DURATION_S), "-o", str(out), "--inner", inner, "--rate-hz", "100",
+                         "--duration-s", str(DURATION_S), "-o", str(out), "--inner", inner, "--setpoint-rate-hz", "100",
                          "--seed", "0", "--quiet", timeout=80)
         after = asyncio.run(observe_vehicle(stub.port, seconds=2.0, lockstep=True))
     return inner, out, result, after

@@ -32,7 +32,7 @@ def test_linear_json_is_one_object_matching_an_independent_ARE():
 
 
 def test_linear_text_with_jitter_prints_the_tables():
-    proc = cli("linear", "--rate-hz", "100", "--jitter", "0.3")
+    proc = cli("linear", "--sample-rate-hz", "100", "--jitter", "0.3")
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     for text in ("learned P", "ARE P*", "learned K", "ARE K*", "relative errors", "converged after", "jitter +-30 %"):
@@ -51,7 +51,7 @@ def test_nonlinear_json_reports_the_closed_loop_error():
     assert tr["max_e_after_settle_learned"] <= 0.02 and r["converged"]
 
 
-@pytest.mark.parametrize("args", [("linear", "--jitter", "1.5"), ("linear", "--rate-hz", "-5"),
+@pytest.mark.parametrize("args", [("linear", "--jitter", "1.5"), ("linear", "--sample-rate-hz", "-5"),
                                   ("linear", "--duration-s", "0"), ("quadratic",), ("linear", "--lambda", "nan")])
 def test_bad_flags_are_usage_errors(args):
     proc = cli(*args)

@@ -67,7 +67,7 @@ def _stream_reader_messages(path):
 
 def test_records_everything_sent_then_sigint_finishes_cleanly(tmp_path):
     port, out = _free_port(), tmp_path / "rec.mcap"
-    proc = _start_recorder(port, out, "--rate-hz", "ATTITUDE=100")
+    proc = _start_recorder(port, out, "--message-rate-hz", "ATTITUDE=100")
     with FakeAutopilot(PeerConfig(gcs=("127.0.0.1", port))) as peer:
         time.sleep(3.0)
     time.sleep(0.3)
@@ -173,7 +173,7 @@ def test_errors_are_one_line_exit_1(tmp_path, args, words):
     assert not (tmp_path / "b.mcap").exists() and not (tmp_path / "c.mcap").exists()
 
 
-@pytest.mark.parametrize("bad", [["--duration-s", "-1"], ["--rate-hz", "NOPE=5"], ["--rate-hz", "ATTITUDE"]])
+@pytest.mark.parametrize("bad", [["--duration-s", "-1"], ["--message-rate-hz", "NOPE=5"], ["--message-rate-hz", "ATTITUDE"]])
 def test_bad_flags_are_usage_errors(tmp_path, bad):
     proc = subprocess.run(_cli("record", "-o", tmp_path / "x.mcap", *bad), cwd=ROOT, capture_output=True,
                           text=True, timeout=30)

@@ -80,7 +80,7 @@ def recording(tmp_path_factory):
     port = free_port()
     recorder = subprocess.Popen(
         [sys.executable, "-m", "ddpi_mav.cli", "record", "--connect", f"udpin://127.0.0.1:{port}", "-o", str(out),
-         "--rate-hz", "ATTITUDE=200"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+         "--message-rate-hz", "ATTITUDE=200"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_bound(port, recorder)
         with CountingRelay(port) as relay:

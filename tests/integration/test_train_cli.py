@@ -28,8 +28,8 @@ def logs(tmp_path_factory):
     return {"torque": flight("collect", d / "torque.mcap", "torque", 15.0, COLLECT["torque"], None, timeout_s=200),
             # 8 s is short: larger position exploration than the default identifies the position loop in it
             "autopilot": flight("collect", d / "ap.mcap", "autopilot", 8.0,
-                                [*COLLECT["autopilot"], "--explore-pos-amp", "0.35"], None, timeout_s=200),
-            "quiet": flight("collect", d / "quiet.mcap", "autopilot", 6.0, ["--explore-pos-amp", "0"], None, timeout_s=200)}
+                                [*COLLECT["autopilot"], "--explore-pos-amp-m-s2", "0.35"], None, timeout_s=200),
+            "quiet": flight("collect", d / "quiet.mcap", "autopilot", 6.0, ["--explore-pos-amp-m-s2", "0"], None, timeout_s=200)}
 
 
 def test_both_loops_from_a_torque_log_with_the_model_yardstick(logs, tmp_path):

@@ -26,7 +26,7 @@ def noisy_log(tmp_path_factory):
     config = d / "noisy.toml"
     config.write_text("[vehicle]\n" + "".join(f"{k} = {v!r}\n" for k, v in NOISE.items()))
     # 30 s with large position exploration (the default 0.02 m/s^2 is below this noise in the loop's band)
-    return flight("collect", d / "noisy.mcap", "autopilot", 30.0, [*COLLECT["autopilot"], "--explore-pos-amp", "0.35"],
+    return flight("collect", d / "noisy.mcap", "autopilot", 30.0, [*COLLECT["autopilot"], "--explore-pos-amp-m-s2", "0.35"],
                   config, timeout_s=150)
 
 

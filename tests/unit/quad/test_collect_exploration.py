@@ -57,10 +57,10 @@ def test_torque_default_and_the_demo_keep_the_ideal_stub_values():
 
 @pytest.mark.parametrize("inner", ["autopilot", "torque"])
 def test_flags_override_the_defaults_of_either_inner_mode(inner):
-    e = exploration("--inner", inner, "--explore-pos-amp", "0.35", "--explore-count", "8",
+    e = exploration("--inner", inner, "--explore-pos-amp-m-s2", "0.35", "--explore-count", "8",
                     "--explore-band-rad-s", "2,3", "--seed", "4")
     assert (e.position.amplitude, e.position.count, e.position.band_rad_s, e.position.seed) == (0.35, 8, (2.0, 3.0), 4)
-    down = exploration("--inner", inner, "--explore-pos-amp", "0.1", "--explore-down-amp", "0.05").position
+    down = exploration("--inner", inner, "--explore-pos-amp-m-s2", "0.1", "--explore-down-amp-m-s2", "0.05").position
     np.testing.assert_array_equal(down.amplitudes, (0.1, 0.1, 0.05))
     assert np.all((e.position.omega_rad_s >= 2.0) & (e.position.omega_rad_s <= 3.0))
-    assert exploration("--inner", inner, "--explore-pos-amp", "0").position is None
+    assert exploration("--inner", inner, "--explore-pos-amp-m-s2", "0").position is None
