@@ -21,10 +21,10 @@ from sitl_stub.cli_help import make_parser
 #: subcommand name -> (module, one-line help shown by ``ddpi-mav --help``)
 COMMANDS: dict[str, tuple[str, str]] = {
     "record": ("ddpi_mav.commands.record", "record telemetry from a vehicle into an MCAP log"),
-    "inspect": ("ddpi_mav.commands.inspect", "summarise an MCAP flight log"),
+    "inspect": ("ddpi_mav.commands.inspect", "summarise a flight log (MCAP or PX4 ULog)"),
     "collect": ("ddpi_mav.commands.collect", "fly the behaviour policy with exploration and log it"),
     "train": ("ddpi_mav.commands.train", "learn position/attitude laws from flight logs"),
-    "fly": ("ddpi_mav.commands.fly", "fly learned laws (or the PD baseline) offboard"),
+    "fly": ("ddpi_mav.commands.fly", "fly learned laws, the PD baseline or the autopilot's controller"),
     "report": ("ddpi_mav.commands.report", "figures and metrics from a flight log"),
     "example": ("ddpi_mav.commands.example", "reproduce the seed paper's linear / nonlinear examples"),
     "demo": ("ddpi_mav.commands.demo", "collect -> train -> fly -> report on the embedded stub"),

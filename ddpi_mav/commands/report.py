@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("flight", metavar="FLIGHT", help="flight log (.mcap from collect, fly or record; or a PX4 .ulg)")
     parser.add_argument("--baseline", metavar="OTHER.mcap", help="a second flight to compare against, e.g. the PD (default: none)")
     parser.add_argument("--laws", metavar="LAWS.json", help="laws file: adds the convergence figure and table (default: none)")
-    parser.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder (created)")
+    parser.add_argument("-o", "--output", required=True, metavar="DIR", help="report folder, created if missing")
     parser.add_argument("--settle-s", type=settle_time, default=DEFAULT_SETTLE_S, metavar="S",
                         help="tracking time excluded from RMS/max, vehicle s")
     parser.add_argument("--labels", nargs=2, metavar=("FLIGHT", "BASELINE"), default=None,
