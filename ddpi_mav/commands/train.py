@@ -42,7 +42,8 @@ data: the attitude loop needs an --inner torque log with small position explorat
   exploration (0.02 m/s^2 and 0.004 per sine) trains both loops; --inner autopilot logs train the position loop.
 noisy sensors: --smooth-hz 5 low-passes the measured states (zero phase, per segment) before training; off by
   default (on noise-free 15 s logs it costs position gain accuracy, 9e-4 -> 1.6e-2). With the stub's noise
-  (2 mm, 1 cm/s, 1 mrad, 5 mrad/s) it trains the position loop from logs with --explore-pos-amp-m-s2 0.35 (none do without)."""
+  (2 mm, 1 cm/s, 1 mrad, 5 mrad/s) it trains the position loop from logs with --explore-pos-amp-m-s2 0.35
+  (none do without)."""
 
 
 def _number(text: str, zero_ok: bool) -> float:
