@@ -146,3 +146,14 @@ def test_version(parser, capsys):
     with pytest.raises(SystemExit) as exit_info:
         parser().parse_args(["--version"])
     assert exit_info.value.code == 0 and capsys.readouterr().out.split()[1] == __version__
+
+
+def test_a_renamed_stub_flag_is_a_toml_key_too(tmp_path):
+    from sitl_stub.__main__ import config_from_args
+    from sitl_stub.params import VehicleParams
+
+    toml = tmp_path / "stub.toml"
+    toml.write_text("[vehicle]\nthrust_max_n = 50.0\ntorque_max_nm = [1.0, 1.0, 0.2]\n")
+    params = config_from_args(stub_parser().parse_args(["--config", str(toml)])).params
+    assert params == VehicleParams(max_thrust_n=50.0, max_torque_nm=(1.0, 1.0, 0.2))
+    assert VehicleParams.from_mapping({"thrust_max_n": 50.0}) == VehicleParams(max_thrust_n=50.0)
