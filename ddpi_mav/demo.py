@@ -164,7 +164,7 @@ def collect(plan: DemoPlan, bar: StageProgress) -> Path:
 
 def train(plan: DemoPlan, collect_log: Path, bar: StageProgress) -> tuple[list[LoopResult], Any, Path]:
     """Stage 2: both loops from the collect log (``ddpi-mav train``'s defaults), compared with the stub's model."""
-    from ddpi_mav.quad.training import train_laws
+    from ddpi_mav.training.pipeline import train_laws
 
     path = plan.out_dir / "laws.json"
     bar.stage(f"train: position and attitude loops from {collect_log.name} (policy iteration, no model)")

@@ -30,7 +30,8 @@ for _p in (ROOT, ROOT / "tools"):
 
 from ddpi_mav.errors import DdpiError  # noqa: E402
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
-from ddpi_mav.quad import dataset, loops  # noqa: E402
+from ddpi_mav.dataset import flight_data, trajectories  # noqa: E402
+from ddpi_mav.quad import realised_input  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics, tracking_series  # noqa: E402
 from ddpi_mav.stubproc import stub_process  # noqa: E402
 from px4_scenarios import attitude_step, dominant_hz, pd_flight, position_target_flight  # noqa: E402
@@ -82,10 +83,10 @@ def log_figures(path: str | Path) -> dict[str, float]:
 
 
 def thrust_gain(log: Any) -> dict[str, float]:
-    """The trainer's thrust-gain and hover-thrust estimate (``loops.estimate_thrust_gain``); NaN if refused."""
+    """The trainer's thrust-gain and hover-thrust estimate (``realised_input.estimate_thrust_gain``); NaN if refused."""
     try:
-        pieces = dataset.position_pieces(dataset.flight_data(log))
-        gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
+        pieces = trajectories.position_pieces(flight_data.flight_data(log))
+        gain = realised_input.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
     except DdpiError:
         return {"thrust_gain_m_s2": float("nan"), "hover_thrust": float("nan")}
     return {"thrust_gain_m_s2": gain.accel_per_thrust_m_s2, "hover_thrust": gain.hover_thrust}

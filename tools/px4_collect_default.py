@@ -110,7 +110,7 @@ def law_figures(laws: Any, report: Any) -> dict[str, Any]:
 
 
 def seed_run(seed: int, work: Path, duration_s: float, fly_s: float, flags: list[str]) -> dict[str, Any]:
-    from ddpi_mav.quad.training import train_laws
+    from ddpi_mav.training.pipeline import train_laws
 
     toml = work / "px4.toml"
     toml.write_text(PROFILE_TOML)

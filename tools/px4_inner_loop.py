@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ddpi_mav.quad import inner_loop  # noqa: E402
+from ddpi_mav.yardstick import px4_inner_loop as inner_loop  # noqa: E402  (route a: the linearised loop)
 from sitl_stub import quat  # noqa: E402
 from sitl_stub.engine import Engine  # noqa: E402
 from sitl_stub.estimate import ErrorModel, Px4Estimator  # noqa: E402
@@ -106,7 +106,7 @@ def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0
     frequencies (default 20 drawn uniformly in 0.5-10 rad/s with ``seed``). ``thrust_modulation``: the thrust's
     relative RMS change by a down-axis exploration (20 sines in 1-7 rad/s): the acceleration is thrust x tilt, the
     loop tracks the tilt the set-point asks for at the current thrust (docs/autopilot_loop.md section 10)."""
-    from ddpi_mav.quad import commanded
+    from ddpi_mav.quad import commanded_state
     from ddpi_mav.quad.cascade import GRAVITY_M_S2 as g
 
     h, w = loop.h_s, 0.5
@@ -115,7 +115,7 @@ def exact_flight(loop: inner_loop.LinearLoop, drag: float, seconds: float = 60.0
     t = np.arange(n) * h
     pv = np.array([0.0, 1.0])  # start on the reference's velocity (2 m x 0.5 rad/s), 0 m off
     z = np.zeros(loop.A.shape[0])
-    X, U = np.zeros((n, commanded.WIDTH)), np.zeros((n, 3))
+    X, U = np.zeros((n, commanded_state.WIDTH)), np.zeros((n, 3))
     om_z = np.random.default_rng(seed + 100).uniform(1.0, 7.0, 20)
     for k in range(n):
         p_d, v_d, a_d = 2 * np.sin(w * t[k]), 2 * w * np.cos(w * t[k]), -2 * w * w * np.sin(w * t[k])
@@ -133,13 +133,15 @@ def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: fl
     """What policy iteration (least squares, no noise) learns on :func:`exact_flight` (the east axis's loop),
     against the yardstick's K* of both projections (``omega_rad_s``: the exploration's frequencies)."""
     from ddpi_mav.learn import Trajectory
-    from ddpi_mav.quad import commanded_fit, loops, yardstick
+    from ddpi_mav.quad.loop_settings import DEFAULTS, settings_with
+    from ddpi_mav.training.autopilot_loop.fit import fit_axis
+    from ddpi_mav.yardstick import commanded_loop
 
     drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
     loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
     t, X, U = exact_flight(loop, drag, seconds, amp, omega_rad_s=omega_rad_s, thrust_modulation=thrust_modulation)
-    settings = loops.settings_with(loops.DEFAULTS["position"], estimator="ols")
-    law = commanded_fit.fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0,
+    settings = settings_with(DEFAULTS["position"], estimator="ols")
+    law = fit_axis([Trajectory(t, X, U)], settings, (np.full(3, 4.0), np.full(3, 4.0)), 0,
                                  lambda m: None)
     K, K_rest = law.linear_gains()
     learned = np.array([K[0, 0], K[0, 1], K_rest[0, 0], K_rest[0, 1]])
@@ -148,7 +150,7 @@ def learner_on_exact_data(vehicle: VehicleParams, seconds: float = 60.0, amp: fl
     out = {"learned": learned, "iterations": law.iterations, "converged": law.converged}
     for name, dead in (("free", False), ("dead", True)):
         f = inner_loop.fit_second_order(w, G, dead)
-        k = np.array(yardstick.axis_optimum(f.wn_rad_s, f.zeta, drag, settings, 0, None)["K"])
+        k = np.array(commanded_loop.axis_optimum(f.wn_rad_s, f.zeta, drag, settings, 0, None)["K"])
         out[name] = (k, float(np.linalg.norm(learned - k) / np.linalg.norm(k)))
     return out
 
@@ -159,21 +161,22 @@ def best_high_order_feedback(vehicle: VehicleParams) -> dict[str, Any]:
     output-feedback problem, not an ARE), against K* of the delay-free projection."""
     from scipy.optimize import minimize
 
-    from ddpi_mav.quad import loops, yardstick
+    from ddpi_mav.quad.loop_settings import DEFAULTS
+    from ddpi_mav.yardstick import commanded_loop
 
-    settings = loops.DEFAULTS["position"]
+    settings = DEFAULTS["position"]
     drag = vehicle.drag_linear_n_s_m / vehicle.total_mass_kg
     loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(vehicle, "roll"))
     Q = np.diag([*settings.Q_e[:2], *settings.q_inner])
 
     def cost(K: np.ndarray) -> float:
-        M, S, F = yardstick.closed_loop_high_order(loop, drag, K)
+        M, S, F = commanded_loop.closed_loop_high_order(loop, drag, K)
         starts = np.eye(M.shape[0])[:2]
-        return sum(yardstick.discounted_cost(M, S, F, Q, 1.0, settings.discount, loop.h_s, x0) for x0 in starts)
+        return sum(commanded_loop.discounted_cost(M, S, F, Q, 1.0, settings.discount, loop.h_s, x0) for x0 in starts)
 
     w = inner_loop.fit_lines_rad_s()
     free = inner_loop.fit_second_order(w, loop.response(w), with_dead_time=False)
-    k_star = np.array(yardstick.axis_optimum(free.wn_rad_s, free.zeta, drag, settings, 1, None)["K"])
+    k_star = np.array(commanded_loop.axis_optimum(free.wn_rad_s, free.zeta, drag, settings, 1, None)["K"])
     best = minimize(cost, k_star, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 4000})
     return {"K_best": best.x, "cost_best": float(best.fun), "K_star": k_star, "cost_K_star": cost(k_star),
             "distance": float(np.linalg.norm(best.x - k_star) / np.linalg.norm(k_star))}

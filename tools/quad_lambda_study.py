@@ -27,25 +27,26 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from ddpi_mav.quad import loops, model  # noqa: E402
-from ddpi_mav.quad.training import train_laws  # noqa: E402
+from ddpi_mav.quad import loop_settings, loops  # noqa: E402
+from ddpi_mav.yardstick import realised_loops  # noqa: E402
+from ddpi_mav.training.pipeline import train_laws  # noqa: E402
 from ddpi_mav.quad.reference import Spiral  # noqa: E402
 from tools.quad_pipeline import ATT_PD, COLLECT, flight, rms_after  # noqa: E402
 
 LAMBDAS = (0.01, 0.5, 1.0)
 
 
-def model_error_m(discount: float, settings: loops.LoopSettings, duration_s: float = 30.0, settle_s: float = 5.0) -> float:
+def model_error_m(discount: float, settings: loop_settings.LoopSettings, duration_s: float = 30.0, settle_s: float = 5.0) -> float:
     """RMS tracking error after ``settle_s`` of the discounted-ARE position law on ``pdd = u_p`` along the spiral.
 
     Augmented state ``[e; x_d]`` with the spiral's exosystem, starting on the reference (e = 0):
     the whole error is the one the discounted optimum accepts.
     """
     ref = Spiral()
-    s = loops.settings_with(settings, discount=discount)
-    m = model.position_model()
-    A_d = model.spiral_exosystem(ref.rate_rad_s)
-    K = model.tracking_gains(m, A_d, s)
+    s = loop_settings.settings_with(settings, discount=discount)
+    m = realised_loops.position_model()
+    A_d = realised_loops.spiral_exosystem(ref.rate_rad_s)
+    K = realised_loops.tracking_gains(m, A_d, s)
     A = np.block([[m.A, m.A - A_d], [np.zeros((6, 6)), A_d]]) - np.vstack([m.B, np.zeros((6, 3))]) @ K
     X0 = np.concatenate([np.zeros(6), ref(0.0).x_d()])
     t = np.arange(0.0, duration_s, 0.01)
@@ -69,12 +70,12 @@ def run(lambdas: tuple[float, ...] = LAMBDAS, inner: str = "torque", collect_s: 
             log = flight("collect", work / f"collect_{inner}.mcap", inner, collect_s, COLLECT[inner], None)
         rows = []
         for lam in lambdas:
-            settings = {loop: loops.settings_with(s, discount=lam) for loop, s in loops.DEFAULTS.items()}
+            settings = {loop: loop_settings.settings_with(s, discount=lam) for loop, s in loop_settings.DEFAULTS.items()}
             laws, report = train_laws([str(log)], loops.LOOPS if inner == "torque" else ("position",), settings)
             path = laws.save(work / f"laws_lambda_{lam:g}.json")
             fly = rms_after(flight("fly", work / f"fly_lambda_{lam:g}.mcap", inner, fly_s, ["--laws", str(path), *ATT_PD], None))
             row = {"lambda": lam, "position_rms_m": fly["position_rms_m"], "attitude_rms_rad": fly["attitude_rms_rad"],
-                   "model_position_rms_m": model_error_m(lam, loops.DEFAULTS["position"]),
+                   "model_position_rms_m": model_error_m(lam, loop_settings.DEFAULTS["position"]),
                    "iterations": {k: r.iterations for k, r in report.loops.items()}}
             rows.append(row)
             say(f"lambda {lam:<5g} flown RMS {row['position_rms_m'] * 1000:8.3f} mm  attitude "

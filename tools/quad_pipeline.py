@@ -3,7 +3,7 @@
 Every flight is a real ``ddpi-mav collect`` / ``ddpi-mav fly`` process against a real
 ``sitl-stub`` process on loopback (lockstep: simulated time advances one 10 ms step per
 set-point, so the figures do not depend on the machine's load); training is
-:func:`ddpi_mav.quad.training.train_laws` on the MCAP logs. Prints the issue's acceptance
+:func:`ddpi_mav.training.pipeline.train_laws` on the MCAP logs. Prints the issue's acceptance
 figures::
 
     /work/venv/bin/python tools/quad_pipeline.py            # full: 60 s collects, 30 s flights
@@ -28,7 +28,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
-from ddpi_mav.quad.training import train_laws  # noqa: E402
+from ddpi_mav.training.pipeline import train_laws  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics  # noqa: E402
 from ddpi_mav.stubproc import stub_process  # noqa: E402
 
@@ -108,7 +108,7 @@ def vehicle_run(work: Path, name: str, config: Path | None, collect_s: float, fl
 def seed_settings_row(work: Path, name: str, config: Path | None, logs: list[Path], fly_s: float,
                       inners: tuple[str, ...], say) -> dict[str, Any]:
     """The seed's settings (Q_e = 100 I, R = I, lambda = 0.01, joint attitude loop) on the same logs, flown."""
-    from ddpi_mav.quad.loops import SEED
+    from ddpi_mav.quad.loop_settings import SEED
 
     laws, report = train_laws([str(p) for p in logs], settings=SEED, compare_stub=str(config) if config else True)
     row: dict[str, Any] = {"train": train_summary(laws, report), "fly": {}}

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from ddpi_mav.errors import ConfigError, DdpiError
-from ddpi_mav.quad import loops
-from ddpi_mav.quad.training import train_laws
+from ddpi_mav.quad import loop_settings as loops
+from ddpi_mav.training.pipeline import train_laws
 
 HELP = ("Learn the position and attitude tracking laws from flight logs (data-driven policy iteration, "
         "no vehicle model) and write them to a laws.json file.")

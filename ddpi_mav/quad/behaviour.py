@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ddpi_mav.errors import ConfigError
 from ddpi_mav.frames import wrap_pi
-from ddpi_mav.quad import commanded
+from ddpi_mav.quad import commanded_state
 from ddpi_mav.quad.kinematic import KinematicVelocity
 from ddpi_mav.quad.cascade import GRAVITY_M_S2
 
@@ -240,7 +240,7 @@ class LearnedPolicy:
         """The measured state (s, m, m/s, rad, rad/s) and the thrust in force (normalised), before a step.
 
         A commanded-formulation position law (autopilot path) feeds back the realised acceleration and
-        its rate built from them (:func:`ddpi_mav.quad.commanded.inner_state`) and acts on the velocity
+        its rate built from them (:func:`ddpi_mav.quad.commanded_state.inner_state`) and acts on the velocity
         made consistent with the position as in its training (:mod:`ddpi_mav.quad.kinematic`, the
         law's ``kinematic_hz``); other laws use the velocity as measured.
         """
@@ -253,13 +253,13 @@ class LearnedPolicy:
         if law is None:
             return self.fallback.position_input(x_p, x_pd, a_d_ned_m_s2)
         x_p, x_pd = np.array(x_p, float), np.asarray(x_pd, float)
-        if law.formulation == commanded.FORMULATION:
+        if law.formulation == commanded_state.FORMULATION:
             if self._velocity is not None:
                 x_p[1::2] = self._velocity
             euler, omega, thrust = self._inner_inputs
             k = law.accel_per_thrust_m_s2 or GRAVITY_M_S2 / self.hover_thrust
-            inner = commanded.inner_state(thrust, euler, omega, k)
-            return np.asarray(law.act(commanded.augmented(x_p, x_pd, a_d_ned_m_s2, inner)), float)
+            inner = commanded_state.inner_state(thrust, euler, omega, k)
+            return np.asarray(law.act(commanded_state.augmented(x_p, x_pd, a_d_ned_m_s2, inner)), float)
         return np.asarray(law.act(np.concatenate([x_p - x_pd, x_pd])), float)
 
     def attitude_input(self, x_a, x_ad):
@@ -286,7 +286,7 @@ def _velocity_filter(law) -> KinematicVelocity | None:
     ``kinematic_hz``; a law trained on consistent data (observer and high-pass, which replace that correction)
     gets the default corner (:data:`FLIGHT_KINEMATIC_HZ`): both make the velocity follow the position's
     derivative at low frequency."""
-    if law is None or law.formulation != commanded.FORMULATION:
+    if law is None or law.formulation != commanded_state.FORMULATION:
         return None
     cutoff = float(law.settings.get("kinematic_hz", 0.0) or 0.0)
     if cutoff <= 0 and law.settings.get("consistent_data") == "on":

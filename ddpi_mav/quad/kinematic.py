@@ -5,7 +5,7 @@ slow errors of 0.2-0.3 m/s that the position does not (its position drifts 0.8-1
 integrated velocity over 60 s). A position law ``u = -K_p e_p - K_v e_v`` then holds
 ``e_p ~ -(K_v / K_p)`` times the velocity error: 0.3-0.5 m on the PX4-like profile, whatever the law.
 Training moves the slow part of the mismatch into the velocity
-(:func:`ddpi_mav.quad.dataset.kinematic_velocity`, zero-phase); in flight the same correction is
+(:func:`ddpi_mav.dataset.trajectories.kinematic_velocity`, zero-phase); in flight the same correction is
 made causally by a complementary filter of time constant ``tau = 1 / (2 pi f_c)``:
 
     v_c = v + (p - p_hat) / tau,        p_hat' = v_c

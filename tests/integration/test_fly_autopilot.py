@@ -17,7 +17,7 @@ from ddpi_mav.offboard.plan import StreamConfig
 from ddpi_mav.offboard.position_target import AutopilotPolicy
 from ddpi_mav.offboard.safety import StopReason
 from ddpi_mav.quad.reference import Spiral
-from ddpi_mav.quad.dataset import flight_data
+from ddpi_mav.dataset.flight_data import flight_data
 from ddpi_mav.report import report
 from ddpi_mav.report.metrics import comparison, flight_metrics
 from test_fly_support import StubProcess, free_udp_port, tracking_error_from_log

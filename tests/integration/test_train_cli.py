@@ -82,14 +82,14 @@ def test_several_logs_combine(logs, tmp_path):
 
 
 def test_a_value_that_is_not_positive_definite_is_refused():
-    from ddpi_mav.quad.training import _check_value
+    from ddpi_mav.training.checks import check_value
     from ddpi_mav.errors import InsufficientExcitationError
-    from ddpi_mav.quad.loops import basis_exponents
+    from ddpi_mav.training.approximators import basis_exponents
 
     crit = basis_exponents([4, 5], (2,), 12)  # e_psi^2, e_psi e_psidot, e_psidot^2
-    _check_value(crit, np.array([33.9, 3.53, 0.2]), [4, 5], ["e_psi", "e_psidot"], "")  # the ARE's P: fine
+    check_value(crit, np.array([33.9, 3.53, 0.2]), [4, 5], ["e_psi", "e_psidot"], "")  # the ARE's P: fine
     with pytest.raises(InsufficientExcitationError, match="not positive definite"):
-        _check_value(crit, np.array([-13.5, 0.1, -0.01]), [4, 5], ["e_psi", "e_psidot"], "attitude/yaw: ")
+        check_value(crit, np.array([-13.5, 0.1, -0.01]), [4, 5], ["e_psi", "e_psidot"], "attitude/yaw: ")
 
 
 def _one_line_error(res):

@@ -4,7 +4,7 @@ with the one identified from a noise-free in-process flight of the engine (route
 import numpy as np
 import pytest
 
-from ddpi_mav.quad import inner_loop
+from ddpi_mav.yardstick import px4_inner_loop as inner_loop
 from sitl_stub.params import VehicleParams
 from tools import px4_inner_loop
 

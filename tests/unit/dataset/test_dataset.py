@@ -6,10 +6,10 @@ import pytest
 from ddpi_mav import frames
 from ddpi_mav.errors import DataError, LogFormatError
 from ddpi_mav.flightlog import FlightLogWriter, read_flight_log
-from ddpi_mav.quad import dataset
+from ddpi_mav.dataset import flight_data, trajectories
+from ddpi_mav.quad import realised_input
 from ddpi_mav.link.codec import MavlinkCodec
 from ddpi_mav.link.px4_modes import encode_custom_mode
-from ddpi_mav.quad import loops
 from ddpi_mav.quad.cascade import GRAVITY_M_S2
 from ddpi_mav.samples import SetpointSample
 
@@ -38,7 +38,7 @@ def _truth(duration_s, dt_tel=0.004, dt_sp=0.01, latency_s=0.002, fine=20):
     b3 = frames.rotation_from_euler(eu[:, 0], eu[:, 1], eu[:, 2])[:, :, 2]
     j = np.searchsorted(t_apply, mid, side="right") - 1
     thr = np.where(j >= 0, _thrust(t_sp[np.maximum(j, 0)]), 0.5)
-    acc = GRAVITY_M_S2 * loops.E3 - K_TRUE * thr[:, None] * b3
+    acc = GRAVITY_M_S2 * realised_input.E3 - K_TRUE * thr[:, None] * b3
     v = np.concatenate([np.zeros((1, 3)), np.cumsum(acc * np.diff(tf)[:, None], axis=0)])
     p = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(tf)[:, None], axis=0)])
     p[:, 2] -= 5.0
@@ -90,15 +90,15 @@ def write_log(path, duration_s=12.0, kind="attitude", vehicle_type=2, gap=None, 
 
 
 def test_position_input_is_the_realised_acceleration(tmp_path):
-    data = dataset.flight_data(read_flight_log(write_log(tmp_path / "a.mcap")))
+    data = flight_data.flight_data(read_flight_log(write_log(tmp_path / "a.mcap")))
     assert data.vehicle_type == "quadrotor" and data.thrust.source == "echo" and data.torque is None
     assert len(data.segments) == 1
     a, b = data.segments[0]
     assert a == pytest.approx(2.0, abs=0.005) and b == pytest.approx(11.99, abs=0.01)  # track phase to the stop
-    pieces = dataset.position_pieces(data)
-    gain = loops.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
+    pieces = trajectories.position_pieces(data)
+    gain = realised_input.estimate_thrust_gain([(p.t_s, p.v_ned_m_s(), p.thrust_axis) for p in pieces])
     assert gain.accel_per_thrust_m_s2 == pytest.approx(K_TRUE, rel=1e-5)
-    traj = dataset.position_trajectories(pieces, gain)[0]
+    traj = trajectories.position_trajectories(pieces, gain)[0]
     measured = np.diff(traj.X[:, [1, 3, 5]] + traj.X[:, [7, 9, 11]], axis=0) / np.diff(traj.t)[:, None]  # dv/dt per interval
     assert np.abs(traj.u_hold - measured).max() < 2e-4  # m/s^2; the input one interval late is far off:
     assert np.abs(traj.u_hold[1:] - measured[:-1]).max() > 20 * np.abs(traj.u_hold - measured).max()
@@ -109,18 +109,18 @@ def test_position_input_is_the_realised_acceleration(tmp_path):
 
 
 def test_segments_split_at_gaps_and_end_at_a_mode_change(tmp_path):
-    gapped = dataset.flight_data(read_flight_log(write_log(tmp_path / "g.mcap", gap=(6.0, 6.3))))
+    gapped = flight_data.flight_data(read_flight_log(write_log(tmp_path / "g.mcap", gap=(6.0, 6.3))))
     assert len(gapped.segments) == 2 and gapped.segments[0][1] < 6.0 and gapped.segments[1][0] >= 6.3
-    held = dataset.flight_data(read_flight_log(write_log(tmp_path / "h.mcap", hold_at=8.0)))
+    held = flight_data.flight_data(read_flight_log(write_log(tmp_path / "h.mcap", hold_at=8.0)))
     assert len(held.segments) == 1 and held.segments[0][1] <= 7.0 + 1e-3  # last OFFBOARD heartbeat at 7 s
 
 
 def test_attitude_trajectories_need_torque_data(tmp_path):
-    data = dataset.flight_data(read_flight_log(write_log(tmp_path / "a.mcap")))
+    data = flight_data.flight_data(read_flight_log(write_log(tmp_path / "a.mcap")))
     with pytest.raises(DataError, match="no torque inputs"):
-        dataset.attitude_trajectories(data)
-    torque = dataset.flight_data(read_flight_log(write_log(tmp_path / "t.mcap", kind="actuator")))
-    traj = dataset.attitude_trajectories(torque)[0]
+        trajectories.attitude_trajectories(data)
+    torque = flight_data.flight_data(read_flight_log(write_log(tmp_path / "t.mcap", kind="actuator")))
+    traj = trajectories.attitude_trajectories(torque)[0]
     assert torque.torque.source == "echo" and traj.n_inputs == 3
     np.testing.assert_allclose(traj.X[:, 6], _euler(traj.t)[:, 0], atol=1e-5)  # reference roll (linear interp.)
     np.testing.assert_allclose(traj.X[:, 0], 0.0, atol=1e-5)  # the vehicle flies its reference attitude here
@@ -128,25 +128,25 @@ def test_attitude_trajectories_need_torque_data(tmp_path):
 
 
 def test_setpoint_times_are_the_fallback_without_echoes(tmp_path):
-    data = dataset.flight_data(read_flight_log(write_log(tmp_path / "n.mcap", echo=False)))
+    data = flight_data.flight_data(read_flight_log(write_log(tmp_path / "n.mcap", echo=False)))
     assert data.thrust.source == "setpoint" and any("no ATTITUDE_TARGET echo" in n for n in data.notes)
     np.testing.assert_allclose(data.thrust.t_s[:3], [0.0, 0.01, 0.02], atol=1e-12)
 
 
 def test_sparse_echoes_give_the_latency_of_the_setpoints(tmp_path):
-    data = dataset.flight_data(read_flight_log(write_log(tmp_path / "s.mcap", echo_every=10)))  # 10 Hz, like PX4
+    data = flight_data.flight_data(read_flight_log(write_log(tmp_path / "s.mcap", echo_every=10)))  # 10 Hz, like PX4
     assert data.thrust.source == "setpoint+latency" and "2.0 ms" in data.notes[0]
     np.testing.assert_allclose(data.thrust.t_s[:3], [0.002, 0.012, 0.022], atol=1e-9)
 
 
 def test_bad_logs_are_refused(tmp_path):
     with pytest.raises(LogFormatError, match="not a multicopter"):
-        dataset.flight_data(read_flight_log(write_log(tmp_path / "fw.mcap", vehicle_type=1)))
+        flight_data.flight_data(read_flight_log(write_log(tmp_path / "fw.mcap", vehicle_type=1)))
     path = write_log(tmp_path / "cut.mcap")
     raw = path.read_bytes()
     path.write_bytes(raw[: len(raw) * 2 // 3])
     log = read_flight_log(path)
     assert log.truncated
     with pytest.raises(LogFormatError, match="truncated"):
-        dataset.flight_data(log)
-    assert dataset.flight_data(log, allow_truncated=True).segments  # the recovered part is still usable
+        flight_data.flight_data(log)
+    assert flight_data.flight_data(log, allow_truncated=True).segments  # the recovered part is still usable

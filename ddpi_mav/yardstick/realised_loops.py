@@ -14,16 +14,14 @@ policy iteration converges to on exact data.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ddpi_mav.errors import ConfigError
 from ddpi_mav.learn import discounted_lqr, lambda_bound, tracking_system
-from ddpi_mav.quad.loops import LoopSettings
+from ddpi_mav.quad.loop_settings import LoopSettings
 
 FloatArray = NDArray[np.float64]
 
@@ -101,19 +99,6 @@ def spiral_exosystem(rate_rad_s: float) -> FloatArray:
 def relative_error(K: FloatArray, K_ref: FloatArray) -> float:
     """``||K - K_ref||_F / ||K_ref||_F``."""
     return float(np.linalg.norm(np.asarray(K) - K_ref) / np.linalg.norm(K_ref))
-
-
-def load_stub_params(path: str | os.PathLike | None = None) -> Any:
-    """The stub's vehicle parameters: defaults, or the ``[vehicle]`` table of a stub TOML file."""
-    try:
-        from sitl_stub.params import ConfigError as StubConfigError
-        from sitl_stub.params import VehicleParams
-    except ImportError as error:  # pragma: no cover - the stub ships with the package
-        raise ConfigError(f"--compare-stub needs the sitl_stub package: {error}") from None
-    try:
-        return VehicleParams() if path is None else VehicleParams.from_toml(path)
-    except StubConfigError as error:
-        raise ConfigError(f"--compare-stub {path}: {error}") from None
 
 
 def compare(loop: str, K_learned: FloatArray, params: Any, settings: LoopSettings) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """Policy iteration for the autopilot-path position loop (commanded input, inner-loop state), per axis.
 
 Each NED axis is learned on its own variables of the 18-value augmented state
-(:func:`ddpi_mav.quad.commanded.axis_variables`): north and east on ``[e_p, e_v, a, adot, v_d, a_d]``
+(:func:`ddpi_mav.quad.commanded_state.axis_variables`): north and east on ``[e_p, e_v, a, adot, v_d, a_d]``
 with the commanded acceleration as input, down on ``[e_p, e_v, v_d, a_d]`` with the realised one.
 The bases carry a constant (actor) and linear terms (critic) so that constant offsets (estimate
 biases, wind, a hover-thrust error) are learned, not assumed away; the learned constant input is
@@ -17,47 +17,47 @@ import numpy as np
 from ddpi_mav.errors import ConfigError, InsufficientExcitationError
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
 from ddpi_mav.learn.laws import ControlLaw
-from ddpi_mav.quad import commanded, loops
-from ddpi_mav.quad.training import _check_fit, _check_value, _combine
+from ddpi_mav.quad import commanded_state
+from ddpi_mav.quad import loops
+from ddpi_mav.quad.loop_settings import LoopSettings
+from ddpi_mav.training.approximators import CONSTANT_SPAN, basis_exponents, pd_initial_weights
+from ddpi_mav.training.checks import EXPLORATION_HINT, check_fit, check_value
+from ddpi_mav.training.combine import combine_axes
 
-AXES = ("north", "east", "down")
-#: what to do when the data do not determine the law (measured on the PX4 SIH logs: 0.06 m/s^2 RMS of
-#: exploration per axis over 60 s is refused, 1.2 m/s^2 over 120 s converges; docs/autopilot_loop.md)
-EXPLORATION_HINT = ("the exploration is too small against the estimate errors: collect longer or with a larger "
-                    "--explore-pos-amp")
+AXES = commanded_state.AXES
 
 
 def _active(X_all: np.ndarray, variables: tuple[int, ...]) -> tuple[list[int], dict[str, str]]:
     """Error and inner variables always; reference variables unless constant on the data."""
     active, excluded = [], {}
     for j in variables:
-        if j < 12 or np.ptp(X_all[:, j]) > loops.CONSTANT_SPAN:
+        if j < 12 or np.ptp(X_all[:, j]) > CONSTANT_SPAN:
             active.append(j)
         else:
-            excluded[commanded.STATE_NAMES[j]] = f"constant on the data ({X_all[0, j]:.6g})"
+            excluded[commanded_state.STATE_NAMES[j]] = f"constant on the data ({X_all[0, j]:.6g})"
     return active, excluded
 
 
-def _cost(settings: loops.LoopSettings, axis: int) -> np.ndarray:
-    Q = np.zeros((commanded.WIDTH, commanded.WIDTH))
+def _cost(settings: LoopSettings, axis: int) -> np.ndarray:
+    Q = np.zeros((commanded_state.WIDTH, commanded_state.WIDTH))
     q_e = np.asarray(settings.Q_e, float)
     Q[2 * axis, 2 * axis], Q[2 * axis + 1, 2 * axis + 1] = q_e[2 * axis], q_e[2 * axis + 1]
-    if axis in commanded.HORIZONTAL:
+    if axis in commanded_state.HORIZONTAL:
         Q[6 + 2 * axis, 6 + 2 * axis], Q[7 + 2 * axis, 7 + 2 * axis] = settings.q_inner
     return Q
 
 
-def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis: int, say,
+def fit_axis(trajs: list[Trajectory], settings: LoopSettings, gains, axis: int, say,
              label: str | None = None) -> ControlLaw:
     """The law of one axis (its input column only)."""
     label = label or f"position/{AXES[axis]}"
     settings = settings.resolved(commanded=True)
     X_all = np.concatenate([t.X for t in trajs])
-    active, excluded = _active(X_all, commanded.axis_variables(axis))
+    active, excluded = _active(X_all, commanded_state.axis_variables(axis))
     offsets = (0,) if settings.offsets else ()
-    crit = loops.basis_exponents(active, ((0, 1) if settings.offsets else ()) + settings.critic_degrees, commanded.WIDTH)
-    act = loops.basis_exponents(active, offsets + settings.actor_degrees, commanded.WIDTH)
-    W0 = loops.pd_initial_weights(act, gains[0], gains[1], (axis,))
+    crit = basis_exponents(active, ((0, 1) if settings.offsets else ()) + settings.critic_degrees, commanded_state.WIDTH)
+    act = basis_exponents(active, offsets + settings.actor_degrees, commanded_state.WIDTH)
+    W0 = pd_initial_weights(act, gains[0], gains[1], (axis,))
     R = settings.R_matrix()[np.ix_([axis], [axis])]
     say(f"{label}: {len(active)} variables, {crit.shape[0]} critic + {act.shape[0]} actor unknowns"
         + (f"; excluded {', '.join(excluded)}" if excluded else ""))
@@ -65,7 +65,7 @@ def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis:
     trainer = PolicyIterationTrainer(
         _cost(settings, axis), R, settings.discount, PolynomialBasis.from_exponents(crit),
         PolynomialBasis.from_exponents(act), W0, window_s=settings.window_s, tol=settings.tol,
-        max_iter=settings.max_iter, var_names=list(commanded.STATE_NAMES), estimator=settings.estimator,
+        max_iter=settings.max_iter, var_names=list(commanded_state.STATE_NAMES), estimator=settings.estimator,
         stride_s=settings.stride_s, iv_lag_s=settings.iv_lag_s,
         on_iteration=lambda i, change, resid: say(f"  {i:>4}  {change:>13.3e}  {resid:>10.3e}"))
     try:
@@ -74,20 +74,20 @@ def fit_axis(trajs: list[Trajectory], settings: loops.LoopSettings, gains, axis:
     except InsufficientExcitationError as error:
         raise type(error)(f"{label}: {error}") from None
     name = loops.POSITION_INPUT_NAMES[axis]
-    _check_fit(trainer, [name], settings, f"{label}: ")
-    _check_value(crit, trainer.critic_weights_, [2 * axis, 2 * axis + 1], list(commanded.STATE_NAMES[2 * axis:2 * axis + 2]), f"{label}: ",
+    check_fit(trainer, [name], settings, f"{label}: ")
+    check_value(crit, trainer.critic_weights_, [2 * axis, 2 * axis + 1], list(commanded_state.STATE_NAMES[2 * axis:2 * axis + 2]), f"{label}: ",
                  EXPLORATION_HINT)
     W = np.zeros((act.shape[0], 3))
     W[:, axis] = trainer.actor_weights_[:, 0]
     const = float(W[np.flatnonzero(act.sum(axis=1) == 0)[0], axis]) if settings.offsets else 0.0
     diag = {**trainer.diagnostics_, "excluded_variables": excluded, "constant_input_m_s2": const,
             "initial_policy": {"kp": list(gains[0]), "kd": list(gains[1])}}
-    return ControlLaw(loop="position", state_names=commanded.STATE_NAMES, state_units=commanded.STATE_UNITS,
+    return ControlLaw(loop="position", state_names=commanded_state.STATE_NAMES, state_units=commanded_state.STATE_UNITS,
                       input_names=loops.POSITION_INPUT_NAMES, input_units=loops.POSITION_INPUT_UNITS,
                       actor_exponents=act, actor_weights=W, critic_exponents=crit, critic_weights=trainer.critic_weights_,
                       Q_e=settings.Q_matrix(), R=settings.R_matrix(), discount=settings.discount, hover_thrust=0.5,
                       iterations=trainer.n_iter_, converged=bool(trainer.converged_), convergence=tuple(trainer.history_),
-                      diagnostics=diag, settings=settings.describe(), formulation=commanded.FORMULATION)
+                      diagnostics=diag, settings=settings.describe(), formulation=commanded_state.FORMULATION)
 
 
 def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +100,7 @@ def _merge(exponents: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 #: the permutation of ``X`` that puts east's variables in north's places and north's in east's
-SWAP_NE = np.arange(commanded.WIDTH)
+SWAP_NE = np.arange(commanded_state.WIDTH)
 for _n, _e in ((0, 2), (1, 3), (6, 8), (7, 9), (12, 14), (13, 15)):
     SWAP_NE[_n], SWAP_NE[_e] = _e, _n
 
@@ -120,9 +120,9 @@ def _north_as_east(law: ControlLaw) -> ControlLaw:
                    actor_weights=W)
 
 
-def pool_reason(settings: loops.LoopSettings, shared_inner_model: bool) -> str | None:
+def pool_reason(settings: LoopSettings, shared_inner_model: bool) -> str | None:
     """Why north and east are not learned as one law (:func:`fit_commanded`), None when they are: the setting, inner
-    loops that differ (:func:`ddpi_mav.quad.commanded.fit_axis_models`), costs that differ, or data that keep
+    loops that differ (:func:`ddpi_mav.training.autopilot_loop.inner_model.fit_axis_models`), costs that differ, or data that keep
     constants (each axis then learns its own constant input)."""
     q_e, r = np.asarray(settings.Q_e, float), np.asarray(settings.R, float)  # q_inner is one pair for both axes
     if settings.pool_horizontal not in ("auto", "off"):
@@ -138,7 +138,7 @@ def pool_reason(settings: loops.LoopSettings, shared_inner_model: bool) -> str |
     return None
 
 
-def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, say, pooled: bool = False) -> ControlLaw:
+def fit_commanded(trajs: list[Trajectory], settings: LoopSettings, gains, say, pooled: bool = False) -> ControlLaw:
     """The three axes, combined into one 18-state law (bases side by side). ``pooled``: north and east are one law,
     learned from both axes' data (east's mapped onto north's variables; twice the windows for the same unknowns)."""
     highpassed = settings.consistent_data == "on" and settings.highpass_rad_s > 0  # horizontal data without constants: no constant input there
@@ -148,34 +148,10 @@ def fit_commanded(trajs: list[Trajectory], settings: loops.LoopSettings, gains, 
                          label="position/north+east")
         parts = [north, _north_as_east(north), fit_axis(trajs, settings, gains, 2, say)]
     else:
-        parts = [fit_axis(trajs, horizontal if axis in commanded.HORIZONTAL else settings, gains, axis, say)
+        parts = [fit_axis(trajs, horizontal if axis in commanded_state.HORIZONTAL else settings, gains, axis, say)
                  for axis in range(3)]
-    law = _combine(parts, AXES, merge=_merge)
+    law = combine_axes(parts, AXES, merge=_merge)
     offsets = [p.diagnostics["constant_input_m_s2"] for p in parts]
     say("position loop: learned constant input (offsets: bias, wind, hover-thrust error) "
         + ", ".join(f"{a} {c:+.3f}" for a, c in zip(AXES, offsets)) + " m/s^2")
     return law
-
-
-def check_stability(law: ControlLaw, models: list[commanded.InnerModel], h_s: float, drag_1_s: float, say) -> dict:
-    """InsufficientExcitationError when the learned law is not stable on the inner loop identified from the data
-    (:func:`ddpi_mav.quad.commanded.fit_inner_model`, :func:`~ddpi_mav.quad.commanded.closed_loop_radius`); returns
-    the radii per axis."""
-    K, K_rest = law.linear_gains()
-    radii = {}
-    for axis, model in zip(commanded.HORIZONTAL, models):
-        gains = [K[axis, 2 * axis], K[axis, 2 * axis + 1], K_rest[axis, 2 * axis], K_rest[axis, 2 * axis + 1]]
-        radii[AXES[axis]] = commanded.closed_loop_radius(model, h_s, drag_1_s, gains)
-        if not radii[AXES[axis]] < 1.0:
-            raise InsufficientExcitationError(
-                f"position/{AXES[axis]}: the learned law K = [{', '.join(f'{g:.4g}' for g in gains)}] on [e_p, e_v, a, adot] "
-                f"is not stable on the inner loop identified from the data (ARX({model.order}, {model.order}), dead time "
-                f"{model.delay_steps * h_s * 1000:.0f} ms, {h_s * 1000:.0f} ms samples): spectral radius {radii[AXES[axis]]:.5f} "
-                f">= 1; the data do not determine the inner-state gains well enough ({EXPLORATION_HINT})")
-    shared = all(m is models[0] for m in models)
-    which = (f"one for north and east, their own ones alike: ARX({models[0].order}, {models[0].order}), dead time "
-             f"{models[0].delay_steps * h_s * 1000:.0f} ms" if shared else "ARX, order and dead time " + ", ".join(
-                 f"{AXES[ax]} {m.order} / {m.delay_steps * h_s * 1000:.0f} ms" for ax, m in zip(commanded.HORIZONTAL, models)))
-    say(f"position loop: closed loop on the inner loop identified from the data ({which}): spectral radius "
-        + ", ".join(f"{a} {r:.5f}" for a, r in radii.items()) + " (< 1: stable)")
-    return radii

@@ -1,11 +1,11 @@
-"""First-stage regressors of the exogenous instruments (ddpi_mav.quad.instruments) on high-passed data."""
+"""First-stage regressors of the exogenous instruments (ddpi_mav.training.autopilot_loop.instruments) on high-passed data."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.signal import lfilter
 
-from ddpi_mav.quad import consistency, instruments
+from ddpi_mav.training.autopilot_loop import consistency, instruments
 
 H = 0.008
 T = np.arange(0.0, 60.0, H)

@@ -1,11 +1,11 @@
-"""Consistent position-loop data (ddpi_mav.quad.consistency): the observer and the high-pass against exact answers."""
+"""Consistent position-loop data (ddpi_mav.training.autopilot_loop.consistency): the observer and the high-pass against exact answers."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.signal import lsim
 
-from ddpi_mav.quad import consistency
+from ddpi_mav.training.autopilot_loop import consistency
 
 H = 0.008
 T = np.arange(0.0, 40.0, H)
@@ -61,7 +61,7 @@ def test_edge_trim_drops_the_padding_transient_of_a_slow_reference():
 
 
 def _piece(rms: float, band: tuple[float, float] | None):
-    """What :func:`commanded_data.wants_consistent` reads of a piece: the held exploration and its frequencies."""
+    """What :func:`consistency.wants_consistent` reads of a piece: the held exploration and its frequencies."""
     from types import SimpleNamespace
 
     omega = None if band is None else np.random.default_rng(0).uniform(*band, size=(3, 20))
@@ -74,7 +74,7 @@ def test_consistent_data_auto_turns_on_for_weak_exploration_or_exploration_above
     import pytest
 
     from ddpi_mav.errors import ConfigError
-    from ddpi_mav.quad.commanded_data import wants_consistent
+    from ddpi_mav.training.autopilot_loop.consistency import wants_consistent
 
     gain = SimpleNamespace(residual_rms_m_s2=0.32)
     cases = {(0.068, (0.5, 10.0)): True,  # the shared 60 s PX4 logs: weaker than the estimates' inconsistency
@@ -97,7 +97,7 @@ def test_segments_too_short_for_the_highpass_edges_are_left_out_and_none_is_an_e
 
     from ddpi_mav.errors import DataError
     from ddpi_mav.learn.moments import Trajectory
-    from ddpi_mav.quad.commanded_data import consistent
+    from ddpi_mav.training.autopilot_loop.consistency import consistent
 
     def segment(duration_s: float) -> Trajectory:
         t = np.arange(0.0, duration_s, H)

@@ -1,21 +1,10 @@
-"""The position loop through the autopilot's attitude loop: commanded input, inner-loop state (pure).
+"""The autopilot's attitude loop identified from the data: its lag, its dead time and ARX models (numerics).
 
-On the ``--inner autopilot`` path the attitude set-point is not realised at once (PX4: ~11 rad/s,
-zeta ~0.6, ~50 ms dead time). The position loop then learns from the COMMANDED acceleration
-``u_c = g e3 - k thrust_sp R(q_sp) e3`` (what the set-point asks for) with a state that carries the
-inner loop's memory, per horizontal axis the realised acceleration ``a = g e3 - k thrust R e3``
-(measured attitude, applied thrust) and its rate ``adot = -k thrust R (omega x e3)`` (measured body
-rates). The data then obey an affine system (docs/autopilot_loop.md)::
-
-    e_p' = e_v,   e_v' = a - d v + c - a_d,   [a, adot]' = f(a, adot, u_c)   (roughly linear)
-
-The vertical axis has no attitude in its path (thrust acts through the motors only): it keeps the
-realised input ``u_z = g - k <thrust b3_z>``. Constant offsets are carried by a constant in the bases.
-
-The augmented state ``X`` (18) is, in this order: the errors ``[e_pn, e_vn, e_pe, e_ve, e_pd, e_vd]``,
-the inner states ``[a_n, adot_n, a_e, adot_e, a_d, adot_d]`` (the vertical pair unused, zero) and the
-reference ``[vn_d, an_d, ve_d, ae_d, vd_d, ad_d]`` (velocity and acceleration: translation
-invariant, and closed on a circle, ``a_d' = -w^2 v_d``).
+On the ``--inner autopilot`` path the position loop's plant includes the attitude loop. What the data say
+about it, measured on :class:`~ddpi_mav.training.autopilot_loop.pieces.CommandedPiece` segments once the
+thrust gain is known: the lag of the realised acceleration behind the commanded one (:func:`inner_lag`,
+which decides the formulation), the dead time (:func:`estimate_delay`) and, per horizontal axis, the
+ARX model the stability check closes the learned law on (:func:`inner_models`).
 """
 
 from __future__ import annotations
@@ -25,63 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ddpi_mav import frames
 from ddpi_mav.errors import DataError
-from ddpi_mav.quad.cascade import GRAVITY_M_S2
+from ddpi_mav.quad import commanded_state
+from ddpi_mav.quad.realised_input import ThrustGain
+from ddpi_mav.training.autopilot_loop.pieces import CommandedPiece, commanded_inputs
 
 FloatArray = NDArray[np.float64]
-E3 = np.array([0.0, 0.0, 1.0])
-FORMULATION = "commanded"
-REALISED = "realised"
-ERROR_NAMES = ("e_pn", "e_vn", "e_pe", "e_ve", "e_pd", "e_vd")
-INNER_NAMES = ("a_n", "adot_n", "a_e", "adot_e", "a_d", "adot_d")
-REF_NAMES = ("vn_d", "an_d", "ve_d", "ae_d", "vd_d", "ad_d")
-STATE_NAMES = ERROR_NAMES + INNER_NAMES + REF_NAMES
-STATE_UNITS = ("m", "m/s") * 3 + ("m/s^2", "m/s^3") * 3 + ("m/s", "m/s^2") * 3
-WIDTH = len(STATE_NAMES)
-HORIZONTAL = (0, 1)
-VERTICAL = 2
-
-
-def axis_variables(axis: int) -> tuple[int, ...]:
-    """Indices of ``X`` one axis's law uses: error, inner (horizontal only) and reference variables."""
-    err, ref = (2 * axis, 2 * axis + 1), (12 + 2 * axis, 13 + 2 * axis)
-    return err + ((6 + 2 * axis, 7 + 2 * axis) if axis in HORIZONTAL else ()) + ref
-
-
-def inner_state(thrust: ArrayLike, euler_rad: ArrayLike, omega_frd_rad_s: ArrayLike, accel_per_thrust_m_s2: float,
-                gravity_m_s2: float = GRAVITY_M_S2) -> FloatArray:
-    """``[a_n, adot_n, a_e, adot_e, 0, 0]`` (..., 6) from the applied thrust, measured attitude and body rates.
-
-    ``a = g e3 - k thrust R e3`` (NED, m/s^2), ``adot = -k thrust R (omega x e3)`` (m/s^3, the thrust held).
-    """
-    thrust = np.asarray(thrust, float)
-    euler = np.asarray(euler_rad, float)
-    w = np.asarray(omega_frd_rad_s, float)
-    R = frames.rotation_from_euler(euler[..., 0], euler[..., 1], euler[..., 2])
-    kt = accel_per_thrust_m_s2 * thrust[..., None]
-    a = gravity_m_s2 * E3 - kt * R[..., :, 2]
-    w_x_e3 = np.stack([w[..., 1], -w[..., 0], np.zeros_like(w[..., 0])], axis=-1)
-    adot = -kt * np.einsum("...ij,...j->...i", R, w_x_e3)
-    out = np.zeros(thrust.shape + (6,))
-    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = a[..., 0], adot[..., 0], a[..., 1], adot[..., 1]
-    return out
-
-
-def augmented(x_p: ArrayLike, x_pd: ArrayLike, a_d_ned_m_s2: ArrayLike, inner: ArrayLike) -> FloatArray:
-    """``X`` (..., 18) from the position state and reference ``[pn, vn, pe, ve, pd, vd]`` (..., 6), the
-    reference acceleration (..., 3) and :func:`inner_state` (..., 6)."""
-    x_p, x_pd = np.asarray(x_p, float), np.asarray(x_pd, float)
-    a_d = np.asarray(a_d_ned_m_s2, float)
-    ref = np.stack([x_pd[..., 1], a_d[..., 0], x_pd[..., 3], a_d[..., 1], x_pd[..., 5], a_d[..., 2]], axis=-1)
-    return np.concatenate([x_p - x_pd, np.asarray(inner, float), ref], axis=-1)
-
-
-def commanded_accel(thrust_sp: ArrayLike, q_sp_wxyz: ArrayLike, accel_per_thrust_m_s2: float,
-                    gravity_m_s2: float = GRAVITY_M_S2) -> FloatArray:
-    """The commanded ``u_c = g e3 - k thrust_sp R(q_sp) e3`` (NED, m/s^2) of attitude set-points; (..., 3)."""
-    b3 = frames.rotation_from_quat(np.asarray(q_sp_wxyz, float))[..., :, 2]
-    return gravity_m_s2 * E3 - accel_per_thrust_m_s2 * np.asarray(thrust_sp, float)[..., None] * b3
 
 
 #: candidate dead times of the attitude loop (s): 0 to 150 ms on PX4's 4 ms grid
@@ -171,40 +109,6 @@ def fit_axis_models(pairs_by_axis: list[list[tuple[FloatArray, FloatArray]]], h_
     shared = fit_inner_model([p for pairs in pairs_by_axis for p in pairs])
     return [shared] * len(own)
 
-
-def closed_loop_radius(model: InnerModel, h_s: float, drag_1_s: float, gains: ArrayLike) -> float:
-    """Spectral radius of one horizontal axis under ``u = -K [e_p, e_v, a, adot]`` on the identified plant.
-
-    Plant (sample period ``h_s``): ``p+ = p + h v``, ``v+ = (1 - d h) v + h a``, the :class:`InnerModel` driven by
-    the commands issued ``D`` samples and more earlier; ``adot ~ (a_k - a_{k-1}) / h``. Below 1: stable through the
-    inner loop and its dead time (the cost of the law is not involved). State: ``[p, v, a_k..a_{k-n+1},
-    u_{k-1}..u_{k-D-n+1}]``.
-    """
-    kp, kv, ka, kd = (float(g) for g in gains)
-    n, D, th = model.order, model.delay_steps, model.theta
-    ia, iu, nu = 2, 2 + n, D + n - 1
-    size = iu + nu
-    command = np.zeros(size)
-    command[[0, 1, ia, ia + 1]] = [-kp, -kv, -ka - kd / h_s, kd / h_s]
-    M = np.zeros((size, size))
-    M[0, :2] = [1.0, h_s]
-    M[1, 1], M[1, ia] = 1.0 - drag_1_s * h_s, h_s
-    M[ia, ia:ia + n] = th[:n]
-    for j in range(n):  # b_j u_{k-D-j}
-        lag = D + j
-        if lag == 0:
-            M[ia] += th[n + j] * command
-        else:
-            M[ia, iu + lag - 1] += th[n + j]
-    for i in range(1, n):
-        M[ia + i, ia + i - 1] = 1.0
-    if nu:
-        M[iu] = command
-        for j in range(1, nu):
-            M[iu + j, iu + j - 1] = 1.0
-    return float(np.abs(np.linalg.eigvals(M)).max())
-
-
 #: the commanded formulation is used when the inner loop lags more than this (s): the shift of the commanded
 #: acceleration that the realised one matches best (measured: PX4 SIH 168 ms; the stub's default vehicle
 #: 32 ms, where the commanded input is nearly a function of the state and the realised formulation is exact)
@@ -221,3 +125,47 @@ def inner_mismatch(segments: list[tuple[FloatArray, FloatArray]]) -> float:
     a = np.concatenate([0.5 * (X[1:, [6, 8]] + X[:-1, [6, 8]]) for X, _ in segments])
     c = np.concatenate([u[:, :2] for _, u in segments])
     return float(np.sqrt(np.mean((a - c) ** 2)) / max(float(np.sqrt(np.mean((c - c.mean(0)) ** 2))), 1e-300))
+
+
+def inner_lag(pieces: list[CommandedPiece], gain: ThrustGain) -> tuple[float, float, float]:
+    """The inner loop's lag (s): the shift of the commanded horizontal acceleration that the realised one
+    matches best, with the relative RMS mismatch at that shift and without it
+    (:func:`inner_mismatch`; candidates 0-300 ms, 8 ms apart)."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [np.concatenate([np.zeros((len(c.thrust), 6)), commanded_state.inner_state(c.thrust, c.euler, c.omega, k)], axis=1)
+             for c in pieces]  # the inner states at their place in X (columns 6-11)
+    values = [commanded_state.commanded_accel(c.setpoints.values[:, 0], c.setpoints.q_wxyz, k) for c in pieces]
+    shifts = LAG_CANDIDATES_S
+    scores = [inner_mismatch([(x, commanded_inputs(c, k, float(s), v)) for c, x, v in zip(pieces, inner, values)])
+              for s in shifts]
+    best = int(np.argmin(scores))
+    return float(shifts[best]), float(scores[best]), float(scores[0])
+
+
+def estimate_delay(pieces: list[CommandedPiece], gain: ThrustGain) -> tuple[float, dict[str, float]]:
+    """The attitude loop's dead time (s): the shift of the commanded input that best explains the realised
+    horizontal acceleration (:func:`delay_fit_residual`, summed over axes and pieces)."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [commanded_state.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    values = [commanded_state.commanded_accel(c.setpoints.values[:, 0], c.setpoints.q_wxyz, k) for c in pieces]
+    scores = []
+    for tau in DELAY_CANDIDATES_S:
+        total = 0.0
+        for c, x, val in zip(pieces, inner, values):
+            u = commanded_inputs(c, k, float(tau), val)
+            total += sum(delay_fit_residual(c.piece.t_s, x[:, 2 * ax], u[:, ax]) ** 2 for ax in commanded_state.HORIZONTAL)
+        scores.append(total)
+    best = int(np.argmin(scores))
+    return float(DELAY_CANDIDATES_S[best]), {"residual_at_best": float(np.sqrt(scores[best])),
+                                                       "residual_at_zero": float(np.sqrt(scores[0]))}
+
+
+def inner_models(pieces: list[CommandedPiece], gain: ThrustGain) -> list[InnerModel]:
+    """Per horizontal axis the inner loop the stability check uses (:func:`fit_axis_models`:
+    ARX of :data:`STABILITY_ORDER`, shared by the axes when they agree), from the unshifted
+    input."""
+    k = gain.accel_per_thrust_m_s2
+    inner = [commanded_state.inner_state(c.thrust, c.euler, c.omega, k) for c in pieces]
+    inputs = [commanded_inputs(c, k, 0.0) for c in pieces]
+    h = float(np.median(np.concatenate([np.diff(c.piece.t_s) for c in pieces])))
+    return fit_axis_models([[(x[:, 2 * ax], u[:, ax]) for x, u in zip(inner, inputs)] for ax in commanded_state.HORIZONTAL], h)

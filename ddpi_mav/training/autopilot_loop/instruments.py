@@ -21,21 +21,18 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ddpi_mav.dataset.applied_inputs import held
+from ddpi_mav.errors import ConfigError
 from ddpi_mav.learn.moments import Trajectory
-from ddpi_mav.quad.consistency import highpass_zero_phase
+from ddpi_mav.quad import commanded_state
+from ddpi_mav.quad.loop_settings import LoopSettings
+from ddpi_mav.training.autopilot_loop.consistency import highpass_zero_phase
+from ddpi_mav.training.autopilot_loop.pieces import CommandedPiece
 
 FloatArray = NDArray[np.float64]
 
 #: time constants of the low-pass filter bank (s)
 TAUS_S = (0.03, 0.08, 0.2, 0.5, 1.2, 3.0)
-
-
-def held(t_src: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
-    """Zero-order hold of ``values[j]`` (acting from ``t_src[j]`` on) at the times ``t``; zero before the first."""
-    j = np.searchsorted(t_src, t, side="right") - 1
-    out = values[np.clip(j, 0, len(values) - 1)].astype(float)
-    out[j < 0] = 0.0
-    return out
 
 
 def lowpass_bank(t: FloatArray, signals: FloatArray, taus_s: tuple[float, ...] = TAUS_S) -> FloatArray:
@@ -69,7 +66,7 @@ def regressors(t: FloatArray, exploration: FloatArray, delay_s: float, taus_s: t
 def highpassed_regressors(t: FloatArray, exploration: FloatArray, delay_s: float, highpass_rad_s: float,
                           kept: FloatArray) -> FloatArray:
     """:func:`regressors` of a whole segment (samples ``t``) high-passed like the data
-    (:func:`ddpi_mav.quad.consistency.highpass_zero_phase`, the constant kept), at the samples ``kept`` (a subset of
+    (:func:`~ddpi_mav.training.autopilot_loop.consistency.highpass_zero_phase`, the constant kept), at the samples ``kept`` (a subset of
     ``t``: those the edge trim left). Filtered alike, the first stage relates the data's band to the exploration's,
     and the slow filters of the bank (to 3 s) no longer fit the band the high-pass removed: on the profile's 60 s
     collects the share of ``e_pe`` they explain goes from 0.38-0.44 to 0.83-0.88 (docs/autopilot_loop.md section 11)."""
@@ -98,3 +95,24 @@ def with_proxies(trajs: list[Trajectory], bank: list[FloatArray], columns: list[
         out.append(Trajectory(tr.t, tr.X, tr.u, instrument_X=zx, instrument_u=Z[: tr.u.shape[0], nx:]))
     return out, r2
 
+
+def instrumented(trajs: list[Trajectory], pieces: list[CommandedPiece], settings: LoopSettings, delay_s: float,
+                 say) -> tuple[list[Trajectory], dict]:
+    """The trajectories with exogenous instrument proxies (:func:`with_proxies` on :func:`highpassed_regressors`) when the
+    estimator is ``"iv"``, ``settings.instruments == "exogenous"`` and every piece has its exploration logged;
+    else unchanged (lagged-window instruments). Returns them and a summary of the first stage."""
+    if settings.instruments not in ("exogenous", "lagged"):
+        raise ConfigError(f"instruments must be 'exogenous' or 'lagged', got {settings.instruments!r}")
+    if settings.estimator != "iv" or settings.instruments != "exogenous":
+        return trajs, {"kind": "none" if settings.estimator != "iv" else "lagged"}
+    if any(c.exploration is None for c in pieces):
+        say("position loop: the log holds no exploration signal: lagged-window instruments")
+        return trajs, {"kind": "lagged", "reason": "no exploration logged"}
+    highpass = settings.highpass_rad_s if settings.consistent_data == "on" else 0.0
+    bank = [highpassed_regressors(c.piece.t_s, c.exploration, delay_s, highpass, t.t) for t, c in zip(trajs, pieces)]
+    out, r2 = with_proxies(trajs, bank, list(range(12)))
+    names = [commanded_state.STATE_NAMES[j] for j in range(12)] + ["u_n", "u_e", "u_d"]
+    shown = {n: float(v) for n, v in zip(names, r2) if n[-1] != "d" and not n.startswith(("e_pd", "e_vd", "a_d", "adot_d"))}
+    say("position loop: exogenous instruments (proxies from the logged exploration); share of each signal they "
+        "explain: " + ", ".join(f"{n} {v:.2f}" for n, v in shown.items()))
+    return out, {"kind": "exogenous", "explained": shown, "regressors": int(bank[0].shape[1])}

@@ -5,7 +5,7 @@ Per horizontal axis the learner's plant (docs/autopilot_loop.md sections 1 and 3
 ``a'' = wn^2 (u_c - a) - 2 zeta wn a'``, the reference a known oscillator ``v_d' = a_d``,
 ``a_d' = -w^2 v_d`` at the trajectory's rate ``w``, and the constant ``1`` carrying the offset
 ``c`` (the stub's wind through its drag). The inner loop ``(wn, zeta)`` is the stub's px4 profile's
-attitude loop projected onto 2 states (:mod:`ddpi_mav.quad.inner_loop`); the optimum is the discounted
+attitude loop projected onto 2 states (:mod:`ddpi_mav.yardstick.px4_inner_loop`); the optimum is the discounted
 ARE (:func:`ddpi_mav.learn.discounted_lqr`) with the trainer's ``Q_e``, ``q_inner``, ``R`` and lambda.
 
 It is a projection: the true loop has ~10 states and a dead time, on which the best 4-state feedback
@@ -16,52 +16,22 @@ higher-order linear model (the lifted attitude loop with its dead time) as a san
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm, solve_discrete_lyapunov
 
-from ddpi_mav.errors import ConfigError
 from ddpi_mav.learn import discounted_lqr
-from ddpi_mav.quad import inner_loop
 from ddpi_mav.quad.cascade import GRAVITY_M_S2
-from ddpi_mav.quad.loops import LoopSettings
+from ddpi_mav.quad.loop_settings import LoopSettings
+from ddpi_mav.yardstick import px4_inner_loop
+from ddpi_mav.yardstick.realised_loops import model_law, position_model, relative_error
+from ddpi_mav.yardstick.stub_params import StubModel
 
 FloatArray = NDArray[np.float64]
 #: the reference counts as one oscillator when a_d' = -w^2 v_d explains its acceleration's rate to this fraction
 OSCILLATOR_RTOL = 0.05
-
-
-@dataclass(frozen=True)
-class StubModel:
-    """The stub's true model: vehicle parameters, PX4 parameter overrides (``[params]``) and physics rate."""
-
-    vehicle: Any
-    overrides: dict[str, float]
-    physics_rate_hz: float = 500.0
-
-
-def load_stub_model(compare_stub: Any) -> StubModel:
-    """``True`` (the stub's defaults), a stub TOML path (``[vehicle]``, ``[params]``, ``[server]``) or
-    ``VehicleParams``; ConfigError on a bad file."""
-    from ddpi_mav.quad.model import load_stub_params
-
-    if compare_stub is True or isinstance(compare_stub, str):
-        vehicle = load_stub_params(None if compare_stub is True else compare_stub)
-        if compare_stub is True:
-            return StubModel(vehicle, {})
-        from sitl_stub.params import ConfigError as StubConfigError
-        from sitl_stub.params import read_toml
-
-        try:
-            doc = read_toml(compare_stub)
-        except StubConfigError as error:
-            raise ConfigError(f"--compare-stub {compare_stub}: {error}") from None
-        overrides = {str(k).upper(): float(v) for k, v in doc.get("params", {}).items()}
-        return StubModel(vehicle, overrides, float(doc.get("server", {}).get("physics_rate_hz", 500.0)))
-    return StubModel(compare_stub, {})
 
 
 def reference_rate(v_d: FloatArray, a_d: FloatArray, t_s: FloatArray) -> tuple[float | None, str]:
@@ -106,7 +76,7 @@ def axis_optimum(wn: float, zeta: float, drag: float, settings: LoopSettings, ax
             "poles_rad_s": [[float(p.real), float(p.imag)] for p in np.linalg.eigvals((A - B @ K)[:4, :4])]}
 
 
-def closed_loop_high_order(loop: inner_loop.LinearLoop, drag: float, gains: Any,
+def closed_loop_high_order(loop: px4_inner_loop.LinearLoop, drag: float, gains: Any,
                            gravity_m_s2: float = GRAVITY_M_S2) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``(M, S, F)``: ``xi+ = M xi`` of ``u = -K [e_p, e_v, a, adot]`` on the lifted attitude loop at its tick
     (``a = g angle``, ``adot = g rate``, ``u_c = g set-point``), ``[e_p, e_v, a, adot] = S xi``, ``u = F xi``."""
@@ -136,7 +106,7 @@ def discounted_cost(M: FloatArray, S: FloatArray, F: FloatArray, Q: FloatArray, 
     return float(x0 @ P @ x0)
 
 
-def high_order_check(loop: inner_loop.LinearLoop, drag: float, gains: Any, settings: LoopSettings, axis: int,
+def high_order_check(loop: px4_inner_loop.LinearLoop, drag: float, gains: Any, settings: LoopSettings, axis: int,
                      P_error: Any) -> dict[str, float]:
     """Spectral radius of ``K`` on the higher-order model (``loop`` with its dead time) and its discounted cost
     from ``e_p = 1 m`` against the 2-state model's value ``P*[0, 0]`` (the ARE's promise)."""
@@ -168,14 +138,14 @@ def _reference_rates(data: list[Any]) -> list[tuple[float | None, str]]:
 
 def _inner_models(stub: StubModel) -> dict[str, dict[str, Any]]:
     """Per horizontal axis: the lifted loop and its projections (with and without the dead time)."""
-    w = inner_loop.fit_lines_rad_s()
+    w = px4_inner_loop.fit_lines_rad_s()
     out = {}
     for axis_name, loop_axis in (("north", "pitch"), ("east", "roll")):
-        loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(stub.vehicle, loop_axis, stub.overrides,
+        loop = px4_inner_loop.linear_attitude_loop(px4_inner_loop.px4_loop_parameters(stub.vehicle, loop_axis, stub.overrides,
                                                                               stub.physics_rate_hz))
         G = loop.response(w)
-        out[axis_name] = {"loop": loop, "dead": inner_loop.fit_second_order(w, G),
-                          "free": inner_loop.fit_second_order(w, G, with_dead_time=False)}
+        out[axis_name] = {"loop": loop, "dead": px4_inner_loop.fit_second_order(w, G),
+                          "free": px4_inner_loop.fit_second_order(w, G, with_dead_time=False)}
     return out
 
 
@@ -184,8 +154,6 @@ def compare_commanded(law: Any, stub: StubModel, settings: LoopSettings, data: l
 
     The optimum's inner model is the projection the learner's data obey: without the dead-time shift (the
     default) the delay-free 2-state fit, with it the fit with the dead time removed."""
-    from ddpi_mav.quad.model import model_law, position_model, relative_error
-
     v = stub.vehicle
     drag = v.drag_linear_n_s_m / v.total_mass_kg
     models, rates = _inner_models(stub), _reference_rates(data)
@@ -210,8 +178,6 @@ def compare_commanded(law: Any, stub: StubModel, settings: LoopSettings, data: l
 def _axis_entry(law: Any, axis: int, name: str, m: dict, use: str, rate: tuple[float | None, str], offset: float,
                 drag: float, settings: LoopSettings) -> dict[str, Any]:
     """One horizontal axis: learned and optimal gains, the other projection's, the higher-order check."""
-    from ddpi_mav.quad.model import relative_error
-
     inner, other = m[use], m["free" if use == "dead" else "dead"]
     w_ref, note = rate
     opt = axis_optimum(inner.wn_rad_s, inner.zeta, drag, settings, axis, w_ref, offset)
@@ -237,7 +203,7 @@ def _fmt(values: Any) -> str:
     return "[" + ", ".join(f"{x:.4f}" for x in np.asarray(values, float)) + "]"
 
 
-def _axis_lines(name: str, e: dict, inner: inner_loop.SecondOrder, dead: inner_loop.SecondOrder, use: str) -> list[str]:
+def _axis_lines(name: str, e: dict, inner: px4_inner_loop.SecondOrder, dead: px4_inner_loop.SecondOrder, use: str) -> list[str]:
     ho = e["high_order"]
     how = "delay-free 2-state projection (the input is not shifted)" if use == "free" else "projection, dead time removed"
     out = [f"  {name}: inner loop linearised from the stub's parameters: wn {dead.wn_rad_s:.3f} rad/s, zeta {dead.zeta:.4f}, "

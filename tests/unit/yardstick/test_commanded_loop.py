@@ -7,23 +7,24 @@ import pytest
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ddpi_mav.errors import ConfigError
-from ddpi_mav.quad import inner_loop, loops, yardstick
+from ddpi_mav.quad import loop_settings
+from ddpi_mav.yardstick import commanded_loop, px4_inner_loop
 from sitl_stub.params import VehicleParams
 
-SETTINGS = loops.DEFAULTS["position"]
+SETTINGS = loop_settings.DEFAULTS["position"]
 WN, ZETA, DRAG, W_REF = 11.1, 0.54, 1.0, 0.5
 
 
 def _cost(K: np.ndarray, x0: np.ndarray) -> float:
     """Discounted cost of u = -K X on the 7-state axis from x0 by the Lyapunov equation (no Riccati involved)."""
-    A, B = yardstick.axis_system(WN, ZETA, DRAG, W_REF, 0.3)
+    A, B = commanded_loop.axis_system(WN, ZETA, DRAG, W_REF, 0.3)
     Q = np.diag([*SETTINGS.Q_e[:2], *SETTINGS.q_inner, 0.0, 0.0, 0.0])
     Acl = A - B @ K[None, :] - 0.5 * SETTINGS.discount * np.eye(7)
     return float(x0 @ solve_continuous_lyapunov(Acl.T, -(Q + np.outer(K, K))) @ x0)
 
 
 def test_the_are_optimum_is_the_minimum_of_the_cost_by_lyapunov():
-    opt = yardstick.axis_optimum(WN, ZETA, DRAG, SETTINGS, 0, W_REF, offset=0.3)
+    opt = commanded_loop.axis_optimum(WN, ZETA, DRAG, SETTINGS, 0, W_REF, offset=0.3)
     K = np.array(opt["K"] + opt["feedforward"] + [-opt["constant_m_s2"]])
     x0 = np.array([1.0, 0.5, 0.2, -1.0, 1.0, 0.0, 1.0])
     best = _cost(K, x0)
@@ -37,13 +38,13 @@ def test_the_are_optimum_is_the_minimum_of_the_cost_by_lyapunov():
 
 
 def test_the_high_order_cost_agrees_with_a_simulation():
-    loop = inner_loop.linear_attitude_loop(inner_loop.px4_loop_parameters(VehicleParams.for_profile("px4"), "roll"))
-    K = yardstick.axis_optimum(WN, ZETA, DRAG, SETTINGS, 0, None)["K"]
-    M, S, F = yardstick.closed_loop_high_order(loop, DRAG, K)
+    loop = px4_inner_loop.linear_attitude_loop(px4_inner_loop.px4_loop_parameters(VehicleParams.for_profile("px4"), "roll"))
+    K = commanded_loop.axis_optimum(WN, ZETA, DRAG, SETTINGS, 0, None)["K"]
+    M, S, F = commanded_loop.closed_loop_high_order(loop, DRAG, K)
     Q = np.diag([*SETTINGS.Q_e[:2], *SETTINGS.q_inner])
     xi = np.zeros(M.shape[0])
     xi[0] = 1.0
-    cost = yardstick.discounted_cost(M, S, F, Q, 1.0, SETTINGS.discount, loop.h_s, xi.copy())
+    cost = commanded_loop.discounted_cost(M, S, F, Q, 1.0, SETTINGS.discount, loop.h_s, xi.copy())
     total, gamma = 0.0, math.exp(-SETTINGS.discount * loop.h_s)
     for k in range(20000):  # 80 s
         x, u = S @ xi, F @ xi
@@ -54,17 +55,17 @@ def test_the_high_order_cost_agrees_with_a_simulation():
 
 
 def test_the_projection_recovers_a_second_order_loop_and_the_reference_rate():
-    w = inner_loop.fit_lines_rad_s()
-    true = inner_loop.SecondOrder(9.0, 0.7, 0.03, 0.0)
-    fit = inner_loop.fit_second_order(w, true.response(w))
+    w = px4_inner_loop.fit_lines_rad_s()
+    true = px4_inner_loop.SecondOrder(9.0, 0.7, 0.03, 0.0)
+    fit = px4_inner_loop.fit_second_order(w, true.response(w))
     np.testing.assert_allclose([fit.wn_rad_s, fit.zeta, fit.dead_time_s], [9.0, 0.7, 0.03], rtol=1e-6)
     t = np.arange(0.0, 20.0, 0.01)
-    rate, note = yardstick.reference_rate(1.5 * np.cos(0.5 * t), -0.75 * np.sin(0.5 * t), t)
+    rate, note = commanded_loop.reference_rate(1.5 * np.cos(0.5 * t), -0.75 * np.sin(0.5 * t), t)
     assert rate == pytest.approx(0.5, rel=1e-4)
-    rate, note = yardstick.reference_rate(t, np.ones_like(t), t)  # a ramp is no oscillator
+    rate, note = commanded_loop.reference_rate(t, np.ones_like(t), t)  # a ramp is no oscillator
     assert rate is None and "feed-forward not compared" in note
 
 
 def test_a_vehicle_without_the_px4_profile_has_no_inner_loop_model():
     with pytest.raises(ConfigError, match="profile 'ideal'.*px4"):
-        inner_loop.px4_loop_parameters(VehicleParams(), "roll")
+        px4_inner_loop.px4_loop_parameters(VehicleParams(), "roll")
