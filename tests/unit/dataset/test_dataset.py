@@ -150,3 +150,11 @@ def test_bad_logs_are_refused(tmp_path):
     with pytest.raises(LogFormatError, match="truncated"):
         flight_data.flight_data(log)
     assert flight_data.flight_data(log, allow_truncated=True).segments  # the recovered part is still usable
+
+
+def test_behaviour_gains_from_metadata():
+    meta = {"policy": {"position": {"kp_1_s2": 4.0, "kd_1_s": 3.0}, "attitude": {"kp": [1, 2, 3], "kd": [4, 5, 6]}}}
+    kp, kd = flight_data.behaviour_gains("position", meta)
+    np.testing.assert_array_equal(kp, [4, 4, 4])
+    np.testing.assert_array_equal(flight_data.behaviour_gains("attitude", meta)[1], [4, 5, 6])
+    assert flight_data.behaviour_gains("attitude", {"policy": {}}) is None
