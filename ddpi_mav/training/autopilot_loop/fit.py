@@ -17,8 +17,7 @@ import numpy as np
 from ddpi_mav.errors import ConfigError, InsufficientExcitationError
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory
 from ddpi_mav.learn.laws import ControlLaw
-from ddpi_mav.quad import commanded_state
-from ddpi_mav.quad import loops
+from ddpi_mav.quad import commanded_state, loops
 from ddpi_mav.quad.loop_settings import LoopSettings
 from ddpi_mav.training.approximators import CONSTANT_SPAN, basis_exponents, pd_initial_weights
 from ddpi_mav.training.checks import EXPLORATION_HINT, check_fit, check_value
