@@ -1,6 +1,6 @@
 """``ddpi-mav train``: flight logs -> position and attitude laws (``laws.json``), model-free.
 
-A thin handler: the flags, the printing and a call to :func:`ddpi_mav.quad.training.train_laws`
+A thin handler: the flags, the printing and a call to :func:`ddpi_mav.training.pipeline.train_laws`
 (the pipeline; in-process users call it directly). A loop the logs cannot support is reported
 with an error naming the loop and what is missing, its law is ``null``, and the other loop still
 trains; the command fails (exit 1) only when no requested loop could be trained.
@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from ddpi_mav.errors import ConfigError, DdpiError
-from ddpi_mav.quad import loops
-from ddpi_mav.quad.training import train_laws
+from ddpi_mav.quad import loop_settings
+from ddpi_mav.training.pipeline import train_laws
 from sitl_stub.cli_help import format_value
 
 HELP = ("Learn the position and attitude tracking laws from flight logs (data-driven policy iteration, "
@@ -74,7 +74,7 @@ def _per_loop(parse_value, name: str):
     """``[LOOP:]VALUE``: a value for one loop (``position:2500,100``) or for both."""
     def parse(text: str) -> tuple[str | None, Any]:
         loop, _, rest = text.rpartition(":")
-        if loop and loop not in loops.LOOPS:
+        if loop and loop not in loop_settings.LOOPS:
             raise argparse.ArgumentTypeError(f"{name}: unknown loop {loop!r} (position or attitude)")
         try:
             return (loop or None), parse_value(rest)
@@ -85,8 +85,8 @@ def _per_loop(parse_value, name: str):
 
 
 def _default(field: str) -> str:
-    """``default: position 0.01, attitude 0.01`` (one value when the loops agree), from :data:`loops.DEFAULTS`."""
-    values = {loop: _compact(getattr(s, field)) for loop, s in loops.DEFAULTS.items()}
+    """``default: position 0.01, attitude 0.01`` (one value when the loops agree), from :data:`loop_settings.DEFAULTS`."""
+    values = {loop: _compact(getattr(s, field)) for loop, s in loop_settings.DEFAULTS.items()}
     if len(set(values.values())) == 1:
         return f"default: {next(iter(values.values()))}"
     return "default: " + ", ".join(f"{loop} {v}" for loop, v in values.items())
@@ -113,10 +113,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                   "one loop")
     g.add_argument("--lambda", dest="discount", action="append", type=_per_loop(_non_negative, "--lambda"), default=[],
                    metavar="[LOOP:]L", help=f"discount lambda, 1/s ({_default('discount')})")
-    g.add_argument("--qe", action="append", type=_per_loop(lambda t: loops.diagonal(t, 6, "--qe"), "--qe"), default=[],
+    g.add_argument("--qe", action="append", type=_per_loop(lambda t: loop_settings.diagonal(t, 6, "--qe"), "--qe"), default=[],
                    metavar="[LOOP:]Q", help="cost weights of the tracking error, the Q_e diagonal: one value (Q I6), 'value,rate' "
                         f"per axis, or six values ({_default('Q_e')})")
-    g.add_argument("--r", action="append", type=_per_loop(lambda t: loops.diagonal(t, 3, "--r"), "--r"), default=[],
+    g.add_argument("--r", action="append", type=_per_loop(lambda t: loop_settings.diagonal(t, 3, "--r"), "--r"), default=[],
                    metavar="[LOOP:]R", help=f"cost weights of the input, the R diagonal: one or three values ({_default('R')})")
     g.add_argument("--critic-degree", type=_degree, default=None, metavar="D",
                    help=f"critic polynomial degrees 2..D, an integer 1..4 ({_default('critic_degrees')})")
@@ -124,7 +124,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help=f"actor polynomial degrees 1..D, an integer 1..4 ({_default('actor_degrees')})")
     g.add_argument("--window-s", type=_positive, default=None, metavar="T",
                    help=f"integration window, s ({_default('window_s')}; the auto estimator on the commanded formulation: "
-                        f"{loops.DEFAULTS['position'].commanded_window_s:g})")
+                        f"{loop_settings.DEFAULTS['position'].commanded_window_s:g})")
     g.add_argument("--smooth-hz", action="append", type=_per_loop(_non_negative, "--smooth-hz"), default=[],
                    metavar="[LOOP:]F", help="zero-phase low-pass of the measured states at F Hz before training, Hz (0 = off; "
                                            f"{_default('smooth_hz')})")
@@ -136,7 +136,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "lagged windows of the estimates")
     g.add_argument("--stride-s", type=_positive, default=None, metavar="S",
                    help="spacing of window starts, s (default: the window, no overlap; the auto estimator on the "
-                        f"commanded formulation: {loops.DEFAULTS['position'].commanded_stride_s:g})")
+                        f"commanded formulation: {loop_settings.DEFAULTS['position'].commanded_stride_s:g})")
     g.add_argument("--iv-lag-s", type=_positive, default=None, metavar="S",
                    help="iv: gap before the instrument window, s (default: one sample interval)")
     g.add_argument("--position-input", choices=("auto", "commanded", "realised"), default=None,
@@ -171,16 +171,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="write a loop whose policy iteration did not converge (marked converged: false)")
 
 
-def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings]:
+def settings_from_args(args: argparse.Namespace) -> dict[str, loop_settings.LoopSettings]:
     """Per-loop settings: the defaults (or the seed's), then the flags (later flags win)."""
-    base = loops.SEED if args.seed_settings else loops.DEFAULTS
+    base = loop_settings.SEED if args.seed_settings else loop_settings.DEFAULTS
     out = {}
     for loop, s in base.items():
         pick = lambda values: next((v for where, v in reversed(values) if where in (None, loop)), None)  # noqa: E731
         crit = None if args.critic_degree is None else tuple(range(2, args.critic_degree + 1)) or (2,)
         act = None if args.actor_degree is None else tuple(range(1, args.actor_degree + 1))
         per_axis = None if args.attitude_structure is None else args.attitude_structure == "per-axis"
-        out[loop] = loops.settings_with(s, Q_e=pick(args.qe), R=pick(args.r), discount=pick(args.discount),
+        out[loop] = loop_settings.settings_with(s, Q_e=pick(args.qe), R=pick(args.r), discount=pick(args.discount),
                                         critic_degrees=crit, actor_degrees=act, window_s=args.window_s,
                                         smooth_hz=pick(args.smooth_hz), estimator=args.estimator, stride_s=args.stride_s,
                                         iv_lag_s=args.iv_lag_s, kinematic_hz=args.kinematic_hz,
@@ -194,7 +194,7 @@ def settings_from_args(args: argparse.Namespace) -> dict[str, loops.LoopSettings
 
 
 def run(args: argparse.Namespace) -> int:
-    wanted = loops.LOOPS if args.loop == "both" else (args.loop,)
+    wanted = loop_settings.LOOPS if args.loop == "both" else (args.loop,)
     laws, report = train_laws(args.logs, wanted, settings_from_args(args), args.compare_stub, args.allow_truncated,
                               out=sys.stdout)
     try:
