@@ -85,6 +85,7 @@ class PolynomialBasis:
         self.exponents.setflags(write=False)
         self.n_features = exponents.shape[0]
         self._plan = self._build_plan(exponents)
+        self._row_of = {tuple(int(v) for v in row): f for f, row in enumerate(exponents)}
 
     @staticmethod
     def _build_plan(exponents: IntArray) -> list[tuple[tuple[int, ...], tuple[int, ...], int]]:
@@ -128,15 +129,27 @@ class PolynomialBasis:
         if X2.shape[0] <= 16:  # a few states (closed-loop simulation, control): one vectorised power
             out = np.prod(X2[:, None, :] ** self.exponents[None, :, :], axis=2)
             return out[0] if single else out
-        cols = np.ascontiguousarray(X2.T)  # rows are variables: contiguous products
-        values: dict[tuple[int, ...], FloatArray] = {tuple([0] * self.n_vars): np.ones(X2.shape[0])}
+        return self._products(np.ascontiguousarray(X2.T)).T  # (N, n_features) view, Fortran-ordered
+
+    def _products(self, cols: FloatArray) -> FloatArray:
+        """Features as rows (n_features, N) from the variables as rows (n_vars, N), one product per feature."""
+        out = np.empty((self.n_features, cols.shape[1]))
+        one = tuple([0] * self.n_vars)
+        values: dict[tuple[int, ...], FloatArray] = {}
         for key, parent, var in self._plan:
-            values[key] = values[parent] * cols[var]
-        out = np.empty((self.n_features, X2.shape[0]))
-        for f, row in enumerate(self.exponents):
-            out[f] = values[tuple(row)]
-        out = out.T  # (N, n_features) view, Fortran-ordered
-        return out[0] if single else out
+            f = self._row_of.get(key)
+            if parent == one and f is None:  # a variable that is only a factor: no copy
+                values[key] = cols[var]
+                continue
+            dest = out[f] if f is not None else np.empty(cols.shape[1])
+            if parent == one:
+                dest[...] = cols[var]
+            else:
+                np.multiply(values[parent], cols[var], out=dest)
+            values[key] = dest
+        if one in self._row_of:
+            out[self._row_of[one]] = 1.0
+        return out
 
     __call__ = evaluate
 

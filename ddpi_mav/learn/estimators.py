@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dgeqrt
+from scipy.linalg.lapack import dgeqrt, dtpqrt
 
 FloatArray = NDArray[np.float64]
 
@@ -30,25 +30,36 @@ INSTRUMENT_RTOL = 1e-10
 
 
 class StreamingQR:
-    """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR)."""
+    """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR).
+
+    Blocks until the factor is square are stacked and factored by ``dgeqrt``; every later block is
+    folded into the square factor by ``dtpqrt`` (triangle on top of a rectangle: the factor is not
+    refactored, only the new rows are annihilated). Pass blocks in Fortran order to avoid a copy.
+    """
 
     def __init__(self, n_cols: int) -> None:
-        self.R = np.zeros((0, n_cols))
+        self.R = np.zeros((0, n_cols), order="F")
 
-    def add(self, rows: FloatArray) -> None:
-        if rows.shape[0]:
-            n = rows.shape[1]
+    def add(self, rows: FloatArray, overwrite: bool = False) -> None:
+        """Fold the rows (k, n_cols) into the factor; ``overwrite`` lets LAPACK work in ``rows``."""
+        if not rows.shape[0]:
+            return
+        n = rows.shape[1]
+        nb = max(1, min(32, n))
+        if self.R.shape[0] < n:
             stacked = np.asfortranarray(np.vstack([self.R, rows]))
-            nb = max(1, min(32, n, stacked.shape[0]))
-            factored, _, info = dgeqrt(nb, stacked, overwrite_a=1)  # compact-WY Householder QR
-            if info != 0:
-                raise RuntimeError(f"LAPACK dgeqrt failed (info {info})")
-            self.R = np.triu(factored[:n])
+            factored, _, info = dgeqrt(min(nb, stacked.shape[0]), stacked, overwrite_a=1)  # compact-WY Householder QR
+            self.R = np.asfortranarray(np.triu(factored[:n]))
+        else:
+            block = np.asfortranarray(rows)
+            self.R, _, _, info = dtpqrt(0, nb, self.R, block, overwrite_a=1, overwrite_b=int(overwrite or block is not rows))
+        if info != 0:
+            raise RuntimeError(f"LAPACK QR failed (info {info})")
 
     def factor(self) -> FloatArray:
         n = self.R.shape[1]
         out = np.zeros((n, n))
-        out[: self.R.shape[0]] = self.R
+        out[: self.R.shape[0]] = np.triu(self.R)
         return out
 
 
@@ -69,7 +80,7 @@ class InstrumentedQR:
         self.qr = StreamingQR(n_instruments + n_moments)
 
     def add(self, Z: FloatArray, M: FloatArray) -> None:
-        self.qr.add(np.hstack([Z, M]))
+        self.qr.add(np.hstack([Z, M]), overwrite=True)
 
     def factor(self, rtol: float = INSTRUMENT_RTOL) -> tuple[FloatArray, InstrumentSummary]:
         """The projected moment factor (r, n_moments) and the instruments' rank and scaled condition."""
