@@ -6,7 +6,7 @@ Public API: :class:`Trajectory`, :class:`PolynomialBasis`, :class:`PolicyIterati
 
 from ddpi_mav.learn.basis import PolynomialBasis, linear_gain, quadratic_matrix
 from ddpi_mav.learn.lqr import discounted_lqr, lambda_bound, tracking_system
-from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.trajectory import Trajectory
 from ddpi_mav.learn.trainer import PolicyIterationTrainer
 
 __all__ = [

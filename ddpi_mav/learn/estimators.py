@@ -79,8 +79,9 @@ class InstrumentedQR:
         self.n_z = n_instruments
         self.qr = StreamingQR(n_instruments + n_moments)
 
-    def add(self, Z: FloatArray, M: FloatArray) -> None:
-        self.qr.add(np.hstack([Z, M]), overwrite=True)
+    def add(self, ZM: FloatArray, overwrite: bool = False) -> None:
+        """Fold window rows ``[Z | M]`` (k, n_instruments + n_moments) into the factor."""
+        self.qr.add(ZM, overwrite)
 
     def factor(self, rtol: float = INSTRUMENT_RTOL) -> tuple[FloatArray, InstrumentSummary]:
         """The projected moment factor (r, n_moments) and the instruments' rank and scaled condition."""

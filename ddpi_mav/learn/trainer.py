@@ -30,7 +30,9 @@ from scipy.linalg import svd
 from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
 from ddpi_mav.learn.basis import PolynomialBasis
 from ddpi_mav.learn.estimators import ESTIMATORS
-from ddpi_mav.learn.moments import MomentLayout, Moments, Trajectory, compute_moments
+from ddpi_mav.learn.layout import MomentLayout
+from ddpi_mav.learn.moments import Moments, compute_moments
+from ddpi_mav.learn.trajectory import Trajectory
 
 FloatArray = NDArray[np.float64]
 IterationCallback = Callable[[int, float, float], Any]
