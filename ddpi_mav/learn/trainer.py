@@ -4,7 +4,8 @@
 ``__init__`` and validated by :meth:`~PolicyIterationTrainer.fit`, learned attributes end in
 ``_``. Moments are computed and QR-compressed once per dataset (:mod:`ddpi_mav.learn.moments`);
 each iteration only maps them to the small least-squares problem of that iteration, scales its
-columns and solves it by a truncated SVD (minimum norm along undetermined directions). With
+columns and solves it by a truncated SVD (minimum norm along undetermined directions;
+:mod:`ddpi_mav.learn.least_squares`). With
 ``estimator="iv"`` the compressed factor is the moment matrix projected on instruments (lagged
 windows), which keeps the estimate consistent under measurement noise on the logged states
 (:mod:`ddpi_mav.learn.estimators`, docs/estimators.md); the iteration is the same.
@@ -20,17 +21,16 @@ that is a plain function of the state (no exploration) raise
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import svd
 
 from ddpi_mav.errors import ConfigError, DataError, InsufficientExcitationError
 from ddpi_mav.learn.basis import PolynomialBasis
 from ddpi_mav.learn.estimators import ESTIMATORS
 from ddpi_mav.learn.layout import MomentLayout
+from ddpi_mav.learn.least_squares import Solution, policy_effect, solve, undetermined_columns
 from ddpi_mav.learn.moments import Moments, compute_moments
 from ddpi_mav.learn.trajectory import Trajectory
 
@@ -41,74 +41,6 @@ IterationCallback = Callable[[int, float, float], Any]
 MIN_EXCITATION = 1e-6
 #: an undetermined direction whose policy change on the data exceeds this fraction is an error
 POLICY_EFFECT_LIMIT = 1e-6
-#: a weight whose (scaled) null-space component exceeds this is reported as undetermined
-UNDETERMINED_COMPONENT = 1e-3
-
-
-@dataclass
-class _Solution:
-    theta: FloatArray
-    residual: float
-    rank: int
-    condition: float
-    condition_full: float
-    null_scaled: FloatArray  # (p, d) orthonormal null directions in column-scaled coordinates
-    scale: FloatArray  # (p,) column norms used for scaling
-
-
-def _svd(A: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    try:
-        return svd(A, full_matrices=False, check_finite=False, lapack_driver="gesdd")
-    except np.linalg.LinAlgError:  # divide and conquer rarely fails; the QR-iteration driver does not
-        return svd(A, full_matrices=False, check_finite=False, lapack_driver="gesvd")
-
-
-def _solve(Rm: FloatArray, T: FloatArray, rank_rtol: float) -> _Solution:
-    """Column-scaled, truncated-SVD least squares of ``min ||Rm T[:, :p] theta - Rm T[:, p]||``."""
-    if Rm.shape[0] < T.shape[1] - 1:  # fewer (instrument) rows than unknowns: zero rows keep the null space in the SVD
-        Rm = np.vstack([Rm, np.zeros((T.shape[1] - 1 - Rm.shape[0], Rm.shape[1]))])
-    A = Rm @ T[:, :-1]
-    b = Rm @ T[:, -1]
-    norms = np.linalg.norm(A, axis=0)
-    zero = norms <= 1e-14 * max(float(norms.max()), 1e-300)
-    scale = np.where(zero, 1.0, norms)
-    As = np.where(zero, 0.0, A / scale)
-    U, s, Vt = _svd(As)
-    rank = int(np.sum(s > rank_rtol * s[0])) if s[0] > 0 else 0
-    coef = (U[:, :rank].T @ b) / s[:rank]
-    theta = (Vt[:rank].T @ coef) / scale
-    b_norm = float(np.linalg.norm(b))
-    residual = float(np.linalg.norm(A @ theta - b)) / (b_norm if b_norm > 0 else 1.0)
-    condition = float(s[0] / s[rank - 1]) if rank else float("inf")
-    condition_full = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
-    return _Solution(theta, residual, rank, condition, condition_full, Vt[rank:].T, scale)
-
-
-def policy_effect(sol: _Solution, G: FloatArray, l_phi: int, m: int) -> float:
-    """Largest change of the policy on the data along an undetermined direction.
-
-    For actor directions ``dW`` in the null space, the ratio ``int |dW' psi|^2 / sum_a G_aa |dW_a|^2``
-    (``G = int psi psi'`` over the data): ~0 when the direction only mixes basis terms that are
-    dependent on the data (harmless), O(1) when the data leave the policy itself undetermined.
-    """
-    n_actor = G.shape[0] * m
-    Z = sol.null_scaled[l_phi : l_phi + n_actor]
-    if Z.size == 0:
-        return 0.0
-    _, sig, Vt = np.linalg.svd(Z, full_matrices=False)
-    keep = sig > 1e-6
-    if not np.any(keep):
-        return 0.0
-    theta = (Z @ Vt[keep].T) / sol.scale[l_phi : l_phi + n_actor, None]
-    Wd = theta.reshape(G.shape[0], m, -1)
-    A_e = np.einsum("ajd,ab,bje->de", Wd, G, Wd)
-    B_e = np.einsum("ajd,a,aje->de", Wd, np.diag(G), Wd)
-    w, V = np.linalg.eigh(B_e)
-    ok = w > 1e-12 * max(float(w.max()), 0.0)
-    if not np.any(ok) or w.max() <= 0:
-        return 0.0
-    Vk = V[:, ok] / np.sqrt(w[ok])
-    return float(max(np.linalg.eigvalsh(Vk.T @ A_e @ Vk).max(), 0.0))
 
 
 def _matrix(name: str, value: ArrayLike, shape: tuple[int, int]) -> FloatArray:
@@ -246,7 +178,7 @@ class PolicyIterationTrainer:
         best, since_best, reason = np.inf, 0, "max_iter"
         w_V = np.zeros(lay.l_phi)
         for it in range(1, int(self.max_iter) + 1):
-            sol = _solve(mom.R, lay.design_map(W, R, float(self.discount), offset), self.rank_rtol)
+            sol = solve(mom.R, lay.design_map(W, R, float(self.discount), offset), self.rank_rtol)
             self._check_policy(sol, G, lay, names, it)
             w_V, W_new = sol.theta[: lay.l_phi], sol.theta[lay.l_phi : lay.n_unknowns].reshape(lay.l_psi, lay.m)
             change = float(np.linalg.norm(W_new - W) / max(np.linalg.norm(W_new), 1e-300)) if W is not None else float("inf")
@@ -275,11 +207,11 @@ class PolicyIterationTrainer:
         actor = [f"u{j + 1}:{s}" for s in self.actor.names(self.var_names) for j in range(lay.m)]
         return critic + actor
 
-    def _check_policy(self, sol: _Solution, G: FloatArray, lay: MomentLayout, names: list[str], it: int) -> None:
+    def _check_policy(self, sol: Solution, G: FloatArray, lay: MomentLayout, names: list[str], it: int) -> None:
         effect = policy_effect(sol, G, lay.l_phi, lay.m)
         if effect > POLICY_EFFECT_LIMIT:
             p = sol.theta.shape[0]
-            bad = [names[j] for j in _undetermined(sol) if j >= lay.l_phi]
+            bad = [names[j] for j in undetermined_columns(sol) if j >= lay.l_phi]
             shown = ", ".join(bad[:8]) + (f", ... ({len(bad)} in all)" if len(bad) > 8 else "")
             raise InsufficientExcitationError(
                 f"the policy is not determined by the data (iteration {it}): rank {sol.rank} of {p} unknowns, "
@@ -287,12 +219,12 @@ class PolicyIterationTrainer:
                 f"policy change along undetermined directions {effect:.2e}; undetermined actor terms: {shown}; "
                 "add exploration or more varied data")
 
-    def _diagnostics(self, sol: _Solution, mom: Moments, names: list[str], n_traj: int) -> dict[str, Any]:
+    def _diagnostics(self, sol: Solution, mom: Moments, names: list[str], n_traj: int) -> dict[str, Any]:
         lay = mom.layout
         return {
             "windows": mom.n_windows, "unknowns": int(sol.theta.shape[0]), "rank": sol.rank,
             "condition": sol.condition, "condition_full": sol.condition_full,
-            "undetermined_terms": [names[j] for j in _undetermined(sol)],
+            "undetermined_terms": [names[j] for j in undetermined_columns(sol)],
             "excitation": [float(v) for v in mom.excitation_ratio], "samples": mom.n_samples, "trajectories": n_traj,
             "window_samples": mom.window_samples, "stride_samples": mom.stride_samples,
             "critic_terms": lay.l_phi, "actor_terms": lay.l_psi, "inputs": lay.m,
@@ -301,7 +233,7 @@ class PolicyIterationTrainer:
         }
 
     @staticmethod
-    def _instrument_diagnostics(sol: _Solution, mom: Moments) -> dict[str, Any]:
+    def _instrument_diagnostics(sol: Solution, mom: Moments) -> dict[str, Any]:
         if mom.instruments is None:
             return {}
         iv = mom.instruments
@@ -322,9 +254,3 @@ class PolicyIterationTrainer:
         """Learned policy ``u(X)``: X (N, n) -> (N, m)."""
         self._fitted()
         return np.atleast_2d(self.actor(np.atleast_2d(X))) @ self.actor_weights_
-
-
-def _undetermined(sol: _Solution) -> list[int]:
-    if sol.null_scaled.size == 0:
-        return []
-    return [int(j) for j in np.flatnonzero(np.linalg.norm(sol.null_scaled, axis=1) > UNDETERMINED_COMPONENT)]
