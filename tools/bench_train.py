@@ -6,7 +6,8 @@ critic on 12 variables = 78 terms, linear actor 12 terms x 3 inputs) recorded at
 the fit time, the time per iteration for two log lengths, the peak traced memory of a fit, and
 the instrumental-variable estimator's fit and time per iteration on both logs, and
 the same fit done the straightforward way (all window integrals recomputed by quadrature and a
-full-size least-squares solve every iteration) with the ratio.
+full-size least-squares solve every iteration) with the ratio of the two times and the largest
+difference between their answers (actor weights, feedback gains, critic weights).
 
 Run: ``python tools/bench_train.py [--duration-s 600] [--rate-hz 250]``
 (BLAS threads default to 1 when run as a script, for repeatable timings on a shared machine).
@@ -95,10 +96,10 @@ def fit_timed(traj: Trajectory, window_s: float, **estimator: Any) -> tuple[Poli
     return trainer, total, per_iter
 
 
-def naive_fit(traj: Trajectory, window_s: float, n_iter: int) -> tuple[np.ndarray, float]:
+def naive_fit(traj: Trajectory, window_s: float, n_iter: int) -> tuple[np.ndarray, np.ndarray, float]:
     """The straightforward way: every iteration recomputes all window integrals by quadrature and
     solves the full (windows x unknowns) column-scaled least-squares problem. Basis values are
-    evaluated once (to favour the naive method). Returns (actor weights, seconds)."""
+    evaluated once (to favour the naive method). Returns (actor weights, critic weights, seconds)."""
     Q, R, critic, actor = _setup()
     t0 = time.perf_counter()
     X, u, h = traj.X, traj.u_hold, np.diff(traj.t)
@@ -125,7 +126,7 @@ def naive_fit(traj: Trajectory, window_s: float, n_iter: int) -> tuple[np.ndarra
         scale[scale == 0] = 1.0
         theta = np.linalg.lstsq(Lam / scale, Ups, rcond=1e-10)[0] / scale
         W = theta[critic.n_features :].reshape(actor.n_features, 3)
-    return W, time.perf_counter() - t0
+    return W, theta[: critic.n_features], time.perf_counter() - t0
 
 
 def iv_figures(traj: Trajectory, short: Trajectory, rate_hz: float, window_samples: int = 20) -> dict[str, Any]:
@@ -173,16 +174,26 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
     if iv:
         out.update(iv_figures(traj, short, rate_hz))
     if naive:
-        W_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
+        W_naive, w_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
         tracemalloc.start()
         naive_fit(traj, window_s, 1)
         out["naive_peak_traced_mb"] = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
         out["naive_fit_s"] = naive_s
         out["ratio"] = naive_s / fit_s
-        out["naive_weight_difference"] = float(np.linalg.norm(W_naive - trainer.actor_weights_)
-                                               / np.linalg.norm(trainer.actor_weights_))
+        out.update(_differences(trainer, W_naive, w_naive))
     return out
+
+
+def _differences(trainer: PolicyIterationTrainer, W_naive: np.ndarray, w_naive: np.ndarray) -> dict[str, float]:
+    """Largest difference between the trainer's and the straightforward fit's answers, relative to the largest entry."""
+    def rel(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+    actor = _setup()[3]
+    return {"naive_weight_difference": rel(W_naive, trainer.actor_weights_),
+            "naive_gain_difference": rel(linear_gain(actor, W_naive), linear_gain(actor, trainer.actor_weights_)),
+            "naive_critic_difference": rel(w_naive, trainer.critic_weights_)}
 
 
 def main() -> None:
@@ -210,8 +221,10 @@ def main() -> None:
               f"fit {r['iv_short_fit_s']:.3f} s)")
     if "ratio" in r:
         print(f"straightforward fit (integrals by quadrature every iteration): {r['naive_fit_s']:.3f} s, "
-              f"ratio {r['ratio']:.1f}x (weights agree to {r['naive_weight_difference']:.1e}; its peak traced "
-              f"memory {r['naive_peak_traced_mb']:.0f} MB)")
+              f"ratio {r['ratio']:.1f}x; its peak traced memory {r['naive_peak_traced_mb']:.0f} MB")
+        print(f"same answer: largest difference relative to the largest entry, actor weights "
+              f"{r['naive_weight_difference']:.1e}, feedback gains {r['naive_gain_difference']:.1e}, "
+              f"critic weights {r['naive_critic_difference']:.1e}")
 
 
 if __name__ == "__main__":

@@ -85,7 +85,7 @@ class PolynomialBasis:
         self.exponents.setflags(write=False)
         self.n_features = exponents.shape[0]
         self._plan = self._build_plan(exponents)
-        self._row_of = {tuple(int(v) for v in row): f for f, row in enumerate(exponents)}
+        self._row_of = {tuple(row): f for f, row in enumerate(exponents.tolist())}
 
     @staticmethod
     def _build_plan(exponents: IntArray) -> list[tuple[tuple[int, ...], tuple[int, ...], int]]:
@@ -96,7 +96,7 @@ class PolynomialBasis:
         """
         plan: list[tuple[tuple[int, ...], tuple[int, ...], int]] = []
         known: set[tuple[int, ...]] = {tuple([0] * exponents.shape[1])}
-        needed = sorted({tuple(r) for r in exponents}, key=sum)
+        needed = sorted({tuple(r) for r in exponents.tolist()}, key=sum)
         for target in needed:
             chain = []
             current = list(target)

@@ -32,9 +32,10 @@ INSTRUMENT_RTOL = 1e-10
 class StreamingQR:
     """Upper-triangular factor of a tall matrix fed in row blocks (tall-skinny Householder QR).
 
-    Blocks until the factor is square are stacked and factored by ``dgeqrt``; every later block is
-    folded into the square factor by ``dtpqrt`` (triangle on top of a rectangle: the factor is not
-    refactored, only the new rows are annihilated). Pass blocks in Fortran order to avoid a copy.
+    Every block is folded into the square factor by ``dtpqrt`` (triangle on top of a rectangle: the
+    factor is not refactored, only the new rows are annihilated); while fewer rows than columns have
+    come, they are stacked and factored by ``dgeqrt`` (the factor keeps exact zero rows). Pass
+    blocks in Fortran order to avoid a copy.
     """
 
     def __init__(self, n_cols: int) -> None:
@@ -46,6 +47,8 @@ class StreamingQR:
             return
         n = rows.shape[1]
         nb = max(1, min(32, n))
+        if self.R.shape[0] == 0 and rows.shape[0] >= n:
+            self.R = np.zeros((n, n), order="F")  # a zero triangle on top: the same QR as the block's own
         if self.R.shape[0] < n:
             stacked = np.asfortranarray(np.vstack([self.R, rows]))
             factored, _, info = dgeqrt(min(nb, stacked.shape[0]), stacked, overwrite_a=1)  # compact-WY Householder QR

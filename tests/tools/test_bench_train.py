@@ -12,7 +12,9 @@ def test_bench_run_small():
     assert r["converged"] and r["feedback_gain_error"] < 1e-3
     for key in ("fit_s", "per_iteration_s", "short_per_iteration_s", "naive_fit_s", "ratio", "peak_traced_mb"):
         assert np.isfinite(r[key]) and r[key] > 0
-    assert r["naive_weight_difference"] < 1e-6  # the straightforward fit solves the same problem
+    # the straightforward fit solves the same problem: the same answer to 1e-6 (largest entry)
+    assert r["naive_weight_difference"] < 1e-6 and r["naive_gain_difference"] < 1e-6
+    assert r["naive_critic_difference"] < 1e-6
     assert r["peak_traced_mb"] < 500
 
 
