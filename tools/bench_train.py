@@ -154,7 +154,9 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
     traj = make_data(duration_s, rate_hz, seed)
     n_short = int(np.searchsorted(traj.t, short_duration_s, side="right"))
     short = Trajectory(traj.t[:n_short], traj.X[:n_short], traj.u[: n_short - 1])
+    cpu0 = time.process_time()
     trainer, fit_s, per_iter = fit_timed(traj, window_s)
+    fit_cpu_s = time.process_time() - cpu0
     _, short_fit_s, short_per_iter = fit_timed(short, window_s)
     tracemalloc.start()
     fit_timed(traj, window_s)
@@ -174,7 +176,9 @@ def run(duration_s: float = 600.0, rate_hz: float = 250.0, short_duration_s: flo
     if iv:
         out.update(iv_figures(traj, short, rate_hz))
     if naive:
+        cpu0 = time.process_time()
         W_naive, w_naive, naive_s = naive_fit(traj, window_s, trainer.n_iter_)
+        out["ratio_cpu"] = (time.process_time() - cpu0) / fit_cpu_s  # on a shared machine: CPU time, not waits
         tracemalloc.start()
         naive_fit(traj, window_s, 1)
         out["naive_peak_traced_mb"] = tracemalloc.get_traced_memory()[1] / 2**20
@@ -221,7 +225,8 @@ def main() -> None:
               f"fit {r['iv_short_fit_s']:.3f} s)")
     if "ratio" in r:
         print(f"straightforward fit (integrals by quadrature every iteration): {r['naive_fit_s']:.3f} s, "
-              f"ratio {r['ratio']:.1f}x; its peak traced memory {r['naive_peak_traced_mb']:.0f} MB")
+              f"ratio {r['ratio']:.1f}x (process CPU time {r['ratio_cpu']:.1f}x); its peak traced memory "
+              f"{r['naive_peak_traced_mb']:.0f} MB")
         print(f"same answer: largest difference relative to the largest entry, actor weights "
               f"{r['naive_weight_difference']:.1e}, feedback gains {r['naive_gain_difference']:.1e}, "
               f"critic weights {r['naive_critic_difference']:.1e}")

@@ -98,7 +98,10 @@ def _window_rows(
     traj: Trajectory, a: int, win: _Windows, lay: MomentLayout, actor: PolynomialBasis, R: FloatArray,
     u0: PolicyFn | None, out: FloatArray,
 ) -> None:
-    """Moment rows, transposed (n_moments, n) in layout order, of the windows starting at a, a + stride, ..."""
+    """Moment rows, transposed (n_moments, n) in layout order, of the windows starting at a, a + stride, ...
+
+    ``out`` is a C-contiguous block of rows (its row blocks are reshaped in place).
+    """
     b = a + win.stride * (win.n - 1) + win.window
     X = traj.X[a : b + 1]
     h = np.diff(traj.t[a : b + 1])

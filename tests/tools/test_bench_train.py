@@ -10,7 +10,7 @@ def test_bench_run_small():
     assert r["samples"] == 2001 and r["short_samples"] == 1001
     assert r["unknowns"] == 78 + 36 and r["rank"] < r["unknowns"]  # one reference: not all identifiable
     assert r["converged"] and r["feedback_gain_error"] < 1e-3
-    for key in ("fit_s", "per_iteration_s", "short_per_iteration_s", "naive_fit_s", "ratio", "peak_traced_mb"):
+    for key in ("fit_s", "per_iteration_s", "short_per_iteration_s", "naive_fit_s", "ratio", "ratio_cpu", "peak_traced_mb"):
         assert np.isfinite(r[key]) and r[key] > 0
     # the straightforward fit solves the same problem: the same answer to 1e-6 (largest entry)
     assert r["naive_weight_difference"] < 1e-6 and r["naive_gain_difference"] < 1e-6
