@@ -20,7 +20,7 @@ from ddpi_mav.dataset.applied_inputs import Inputs
 from ddpi_mav.dataset.flight_data import FlightData
 from ddpi_mav.dataset.segments import GAP_FACTOR
 from ddpi_mav.errors import DataError, LogFormatError
-from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.trajectory import Trajectory
 from ddpi_mav.learn.smoothing import lowpass_zero_phase
 from ddpi_mav.quad import loops
 from ddpi_mav.quad.realised_input import ThrustGain, hold_means, realised_accel, thrust_axis_means

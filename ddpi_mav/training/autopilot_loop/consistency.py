@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import butter, sosfiltfilt
 
 from ddpi_mav.errors import ConfigError, DataError
-from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.trajectory import Trajectory
 from ddpi_mav.quad import commanded_state
 from ddpi_mav.quad.realised_input import ThrustGain
 from ddpi_mav.training.autopilot_loop.pieces import CommandedPiece

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from ddpi_mav.dataset.applied_inputs import held
 from ddpi_mav.errors import ConfigError
-from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.trajectory import Trajectory
 from ddpi_mav.quad import commanded_state
 from ddpi_mav.quad.loop_settings import LoopSettings
 from ddpi_mav.training.autopilot_loop.consistency import highpass_zero_phase

@@ -17,7 +17,7 @@ from ddpi_mav.dataset import trajectories
 from ddpi_mav.dataset.applied_inputs import Inputs, held
 from ddpi_mav.dataset.flight_data import FlightData
 from ddpi_mav.errors import DataError
-from ddpi_mav.learn.moments import Trajectory
+from ddpi_mav.learn.trajectory import Trajectory
 from ddpi_mav.quad import commanded_state, loops
 from ddpi_mav.quad.realised_input import ThrustGain, hold_means, realised_accel
 

@@ -96,7 +96,7 @@ def test_segments_too_short_for_the_highpass_edges_are_left_out_and_none_is_an_e
     import pytest
 
     from ddpi_mav.errors import DataError
-    from ddpi_mav.learn.moments import Trajectory
+    from ddpi_mav.learn.trajectory import Trajectory
     from ddpi_mav.training.autopilot_loop.consistency import consistent
 
     def segment(duration_s: float) -> Trajectory:
