@@ -6,6 +6,8 @@ TOML layout (every table optional)::
     [server]
     bind = "127.0.0.1:14580"
     gcs = "127.0.0.1:14540"
+    tcp = "127.0.0.1:5760"            # optional: also listen for one TCP client
+    serial = "/dev/pts/5"             # optional: also talk over a tty (opened raw)
     speed = 1.0                       # or lockstep = true, lockstep_step_s = 0.01
     seed = 0
     loss = 0.0
@@ -31,7 +33,7 @@ from sitl_stub.server import StubConfig, StubServer
 from sitl_stub.telemetry import Home
 
 SERVER_KEYS = {"bind", "gcs", "speed", "lockstep", "lockstep_step_s", "seed", "loss", "physics_rate_hz",
-               "signing_key_file", "home", "min_wake_s"}
+               "signing_key_file", "home", "min_wake_s", "tcp", "serial"}
 
 
 def host_port(text: str) -> tuple[str, int]:
@@ -76,7 +78,7 @@ def _param(text: str) -> tuple[str, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = make_parser("sitl-stub", "A PX4-style quadrotor over MAVLink/UDP. Lists are comma-separated (N,E,D); "
+    p = make_parser("sitl-stub", "A PX4-style quadrotor over MAVLink/UDP (and TCP, serial). Lists are comma-separated (N,E,D); "
                     "flags override the --config TOML file, which overrides the defaults.")
     d = StubConfig()  # the defaults the help states
     p.add_argument("--version", action="version", version=f"sitl-stub {_version()}")
@@ -84,6 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"address to listen on, port 0 = any free port (default: {_address(d.bind)})")
     p.add_argument("--gcs", type=host_port, metavar="HOST:PORT",
                    help=f"where to send until a peer is heard (default: {_address(d.gcs)})")
+    p.add_argument("--tcp", type=host_port, metavar="HOST:PORT",
+                   help="also listen for one TCP client at a time here, port 0 = any free port "
+                   "(default: none, UDP only)")
+    p.add_argument("--serial", metavar="PATH",
+                   help="also talk over this tty, opened raw (a UART, or a pseudo-terminal's /dev/pts/N; "
+                   "the baud rate is the device's) (default: none)")
     time_mode = p.add_mutually_exclusive_group()
     time_mode.add_argument("--speed", type=_positive, metavar="F",
                            help=f"simulated time runs F x wall time, a factor (default: {d.speed:g})")
@@ -145,7 +153,7 @@ def config_from_args(args: argparse.Namespace) -> StubConfig:
             server[key] = flag
     kw: dict[str, Any] = {"params": vehicle}
     try:
-        for key in ("bind", "gcs"):
+        for key in ("bind", "gcs", "tcp"):
             if key in server:
                 kw[key] = server[key] if isinstance(server[key], tuple) else host_port(server[key])
     except argparse.ArgumentTypeError as exc:
@@ -153,6 +161,8 @@ def config_from_args(args: argparse.Namespace) -> StubConfig:
     for key in ("speed", "lockstep_step_s", "loss", "physics_rate_hz", "min_wake_s"):
         if key in server:
             kw[key] = float(server[key])
+    if server.get("serial"):
+        kw["serial"] = str(server["serial"])
     if "seed" in server:
         kw["seed"] = int(server["seed"])
     kw["lockstep"] = bool(server.get("lockstep", False))

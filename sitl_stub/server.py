@@ -1,10 +1,11 @@
-"""The stub over UDP: one thread runs the engine, paces simulated time and moves datagrams.
+"""The stub over UDP (and optionally TCP and a serial tty): one thread runs the engine, paces simulated time and moves datagrams.
 
     with StubServer(StubConfig(bind=("127.0.0.1", 0), speed=10.0)) as stub:
         host, port = stub.address   # clients send here; the stub answers every peer it hears
         stub.sim_time_s, stub.truth()
 
-Networking (peers, batching, loss) is in ``link``; the vehicle itself in ``engine``.
+Networking (peers, batching, loss) is in ``link``, the TCP/serial streams in ``stream_link``; the vehicle
+itself in ``engine``. Everything the vehicle sends goes to every link; it listens on all of them.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from sitl_stub.codec import signing_timestamp
 from sitl_stub.engine import Engine, Truth
 from sitl_stub.link import Address, LinkStats, UdpLink
 from sitl_stub.params import ConfigError, VehicleParams
+from sitl_stub.stream_link import SerialLink, TcpListenLink
 from sitl_stub.telemetry import Home
 
 
@@ -43,6 +45,8 @@ class StubConfig:
     heartbeat_hz: float = 1.0
     peer_timeout_s: float = 10.0
     min_wake_s: float = 0.001  # accelerated time: physics runs in batches of at least this much wall time
+    tcp: Address | None = None  # also listen for one TCP client here
+    serial: str | None = None   # also talk over this tty (opened raw)
 
     def __post_init__(self) -> None:
         if self.physics_rate_hz not in (500.0, 1000.0):
@@ -75,6 +79,7 @@ class StubServer:
         self.pacer = Pacer(self.engine.dt_s, c.speed)
         self._lockstep_steps = int(round(c.lockstep_step_s * c.physics_rate_hz))
         self._link: UdpLink | None = None
+        self._streams: list[TcpListenLink | SerialLink] = []
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._wall0 = 0.0
@@ -90,6 +95,11 @@ class StubServer:
         if self._link is None:
             raise RuntimeError("stub not started")
         return self._link.address
+
+    @property
+    def tcp_address(self) -> Address | None:
+        """(host, port) of the TCP listener (the bound port when 0 was asked for), or None."""
+        return next((s.address for s in self._streams if isinstance(s, TcpListenLink)), None)
 
     @property
     def sim_time_s(self) -> float:
@@ -109,13 +119,17 @@ class StubServer:
                 "unknown_frames": c.unknown, "signature_rejects": c.signature_rejects,
                 "rx_datagrams": link.rx_datagrams, "tx_datagrams": link.tx_datagrams,
                 "tx_dropped": link.tx_dropped, "slips": self.pacer.slips, "peers": len(self._link.peers) if self._link else 0,
+                "streams": {s.kind: {"connects": s.connects, "rx_reads": s.stats.rx_datagrams,
+                                     "tx_writes": s.stats.tx_datagrams, "tx_dropped": s.stats.tx_dropped}
+                            for s in self._streams},
                 "error": repr(self._error) if self._error else None}
 
     def banner(self) -> str:
         c, (host, port) = self.config, self.address
         gcs = f"{c.gcs[0]}:{c.gcs[1]}" if c.gcs else "nobody"
         mode = f"lockstep {c.lockstep_step_s:g} s per set-point" if c.lockstep else f"speed x{c.speed:g}"
-        return (f"sitl-stub: listening on udp {host}:{port}, sending to {gcs} until a peer is heard; "
+        streams = "".join(f", {s.describe()}" for s in self._streams)
+        return (f"sitl-stub: listening on udp {host}:{port}{streams}, sending to {gcs} until a peer is heard; "
                 f"sysid 1 compid 1; {mode}; physics {c.physics_rate_hz:g} Hz; "
                 f"hover thrust {c.params.hover_thrust:.6f}{'; signing on' if c.signing_key else ''}"
                 f"{'; profile px4 (PX4 v1.14 + SIH)' if c.params.profile == 'px4' else ''}")
@@ -125,6 +139,14 @@ class StubServer:
         if self._link is None:
             c = self.config
             self._link = UdpLink(c.bind, c.gcs, c.loss, c.seed, c.peer_timeout_s)
+            try:
+                if c.tcp is not None:
+                    self._streams.append(TcpListenLink(c.tcp))
+                if c.serial is not None:
+                    self._streams.append(SerialLink(c.serial))
+            except ConfigError:
+                self._close_links()
+                raise
         return self._link.address
 
     def start(self) -> "StubServer":
@@ -159,7 +181,12 @@ class StubServer:
     # --- loop ---------------------------------------------------------------------------------
     def _close(self) -> None:
         if self._link is not None and (self._thread is None or not self._thread.is_alive()):
-            self._link.close()
+            self._close_links()
+
+    def _close_links(self) -> None:
+        self._link.close()  # type: ignore[union-attr]
+        for stream in self._streams:
+            stream.close()
 
     def _run_safely(self) -> None:
         try:
@@ -173,6 +200,8 @@ class StubServer:
         eng = self.engine
         if eng.outbox:
             self._link.send(eng.outbox, wall_s)  # type: ignore[union-attr]
+            for stream in self._streams:
+                stream.send(eng.outbox, wall_s)
             eng.outbox = []
 
     def _lockstep_advance(self) -> None:
@@ -182,15 +211,19 @@ class StubServer:
 
     def _poll(self) -> None:
         """Handle waiting datagrams; in lockstep each set-point advances simulated time."""
-        link, eng = self._link, self.engine
+        eng = self.engine
         after = self._lockstep_advance if self.config.lockstep else None
-        for data, addr in link.recv():  # type: ignore[union-attr]
-            wall = time.monotonic()
-            eng.unix_time_s = time.time()
-            valid, _ = eng.receive(data, after)
-            if valid:
-                link.heard(addr, wall)  # type: ignore[union-attr]
-            self._flush(wall)
+        for stream in self._streams:
+            stream.poll(time.monotonic())
+            stream.flush()
+        for link in (self._link, *self._streams):
+            for data, addr in link.recv():  # type: ignore[union-attr]
+                wall = time.monotonic()
+                eng.unix_time_s = time.time()
+                valid, _ = eng.receive(data, after)
+                if valid:
+                    link.heard(addr, wall)  # type: ignore[union-attr]
+                self._flush(wall)
 
     def _run(self) -> None:
         eng, c = self.engine, self.config
@@ -220,4 +253,4 @@ class StubServer:
             if not c.lockstep:
                 timeout = min(timeout, self.pacer.wall_of(eng.step_index + self._batch) - now)
             if timeout > 0:
-                select.select([sock], [], [], timeout)
+                select.select([sock, *(fd for s in self._streams for fd in s.fds())], [], [], timeout)

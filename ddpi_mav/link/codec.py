@@ -76,6 +76,7 @@ class MavlinkCodec:
         self.bytes_received = 0
         self.last_bad_reason = ""
         self._keyed = False
+        self._stream = b""           # start of a frame split across stream reads (feed_stream)
         if signing_key is not None:
             self.enable_signing(signing_key, allow_unsigned=allow_unsigned, link_id=link_id)
 
@@ -134,7 +135,44 @@ class MavlinkCodec:
         self.frames_received += sum(1 for f in frames if f.msg is not None)
         return frames
 
-    def _frame(self, data: bytes, pos: int, end: int, flags: int) -> Frame | None:
+    def feed_stream(self, data: bytes) -> list[Frame]:
+        """The complete frames of a byte stream (TCP, serial) so far, as :meth:`feed_frames` gives them.
+
+        A frame may be split across reads (its start is kept for the next call, at most one frame of
+        280 bytes) and one read may hold several. A frame that fails its CRC resynchronises on the next
+        frame start after its first byte (line noise can fake a start byte; a frame with a good CRC and a
+        bad signature is skipped whole); a run of bytes before a
+        frame start counts as one bad frame. :meth:`reset_stream` forgets a partial frame (reconnect).
+        """
+        buf = self._stream + data if self._stream else data
+        self.bytes_received += len(data)
+        frames: list[Frame] = []
+        n, pos = len(buf), 0
+        while pos < n:
+            end, flags = _frame_end(buf, pos, n)
+            if end == -1:
+                self._bad("bad prefix")
+                pos = _next_start(buf, pos + 1, n)
+                continue
+            if end == -2:
+                break
+            bad = self.bad_frames
+            frame = self._frame(buf, pos, end, flags, stream=True)
+            if frame is None and self.bad_frames != bad and "signature" not in self.last_bad_reason.lower():
+                pos = _next_start(buf, pos + 1, n)
+                continue
+            pos = end
+            if frame is not None:
+                frames.append(frame)
+        self._stream = bytes(buf[pos:])
+        self.frames_received += sum(1 for f in frames if f.msg is not None)
+        return frames
+
+    def reset_stream(self) -> None:
+        """Drop a partial frame kept by :meth:`feed_stream` (the byte stream was reconnected)."""
+        self._stream = b""
+
+    def _frame(self, data: bytes, pos: int, end: int, flags: int, stream: bool = False) -> Frame | None:
         raw = data if pos == 0 and end == len(data) else bytes(data[pos:end])
         if flags & ~_SIGNED:
             self._bad(f"invalid incompat_flags 0x{flags:x}")
@@ -149,7 +187,7 @@ class MavlinkCodec:
         else:
             seq, sysid, compid, msgid = raw[2], raw[3], raw[4], raw[5]
         if isinstance(msg, _UNKNOWN):
-            if end < len(data) and data[end] not in (_V1, _V2):
+            if not stream and end < len(data) and data[end] not in (_V1, _V2):
                 self._bad(f"unknown message id {msgid} not followed by a frame")
                 return None
             self.unknown_frames += 1

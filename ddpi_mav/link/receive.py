@@ -1,4 +1,4 @@
-"""The receive path of a :class:`~ddpi_mav.link.vehicle.Vehicle`: datagrams -> frames -> the gate's verdict
+"""The receive path of a :class:`~ddpi_mav.link.vehicle.Vehicle`: datagrams or stream reads -> frames -> the gate's verdict
 -> the vehicle's identity, the per-message handlers (heartbeat, attitude, position, ACK, TIMESYNC, status
 text), the latest message of each type with its vehicle boot time (s), the telemetry waiters and the listeners.
 
@@ -17,7 +17,6 @@ from typing import Any
 from ddpi_mav.link import telemetry as tm
 from ddpi_mav.link.gate import CANDIDATE, DROP
 from ddpi_mav.link.message_fields import boot_time_getter
-from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
 Listener = Callable[[Any, int], None]
@@ -42,7 +41,8 @@ class VehicleReceiver:
     link_lost: bool
     listener_errors: list[BaseException]
     _fixed_src: bool
-    _link: UdpLink | None
+    _link: Any
+    _feed: Callable[[bytes], list]
     _listeners: list[Listener]
     _latest: dict[str, tuple[Any, int]]
     _latest_boot: dict[str, float]
@@ -70,7 +70,7 @@ class VehicleReceiver:
     # -- receive path ----------------------------------------------------------------------------
     def _on_datagram(self, data: bytes, addr: tuple, t_recv_ns: int) -> None:
         gate, t_s = self.gate, time.monotonic()
-        for frame in self.codec.feed_frames(data):
+        for frame in self._feed(data):
             verdict = gate.accept(frame, addr, t_s)
             if verdict == DROP:
                 continue

@@ -1,4 +1,4 @@
-"""Vehicle: an asyncio handle on one PX4 autopilot over MAVLink/UDP.
+"""Vehicle: an asyncio handle on one PX4 autopilot over MAVLink (UDP, TCP or a serial port).
 
 >>> async with await Vehicle.connect("udpin://127.0.0.1:14540") as vehicle:   # doctest: +SKIP
 ...     await vehicle.arm(); await vehicle.set_mode("OFFBOARD")
@@ -29,7 +29,8 @@ from ddpi_mav.link.housekeeping import VehicleHousekeeping, own_ids
 from ddpi_mav.link.receive import Listener, VehicleReceiver
 from ddpi_mav.link.signing_key import load_signing_key
 from ddpi_mav.link.statustext import StatusTextJoiner
-from ddpi_mav.link.udp import UdpLink
+from ddpi_mav.link.stream import describe_down
+from ddpi_mav.link.transport import Transport, open_transport
 from ddpi_mav.link.url import DEFAULT_URL, parse_url
 from ddpi_mav.samples import AttitudeSample, HeartbeatSample, PositionSample
 
@@ -45,12 +46,13 @@ class TelemetryTimeout(LinkError, TimeoutError):
 
 
 class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
-    """A MAVLink autopilot seen through one UDP endpoint; build it with :meth:`connect`.
+    """A MAVLink autopilot seen through one endpoint (UDP, TCP, serial); build it with :meth:`connect`.
 
     Parameters (of :meth:`connect` and the constructor)
     ----------
     url : str
-        ``udpin://HOST:PORT``, ``udpout://HOST:PORT``, ``udp://:PORT`` or pymavlink style.
+        ``udpin://HOST:PORT``, ``udpout://HOST:PORT``, ``udp://:PORT``, ``tcp://HOST:PORT``,
+        ``tcpin://HOST:PORT``, ``serial:///dev/PATH[:BAUD]`` or pymavlink style (docs/link.md).
     heartbeat_timeout_s : float
         How long :meth:`connect` waits for the autopilot heartbeat (NoHeartbeatError after).
     link_loss_s : float
@@ -101,7 +103,8 @@ class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
         self._statustext = StatusTextJoiner()
         self.link_lost = False
         self.listener_errors: list[BaseException] = []
-        self._link: UdpLink | None = None
+        self._link: Transport | None = None
+        self._feed = self.codec.feed_stream if self.endpoint.stream else self.codec.feed_frames
         self._listeners: list[Listener] = []
         self._latest: dict[str, tuple[Any, int]] = {}
         self._latest_boot: dict[str, float] = {}
@@ -133,8 +136,8 @@ class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
         return vehicle
 
     async def open(self) -> None:
-        """Bind the UDP socket and start the background tasks (heartbeat, TIMESYNC, link watch)."""
-        self._link = await UdpLink.open(self.endpoint, self._on_datagram)
+        """Open the transport and start the background tasks (heartbeat, TIMESYNC, link watch)."""
+        self._link = await open_transport(self.endpoint, self._on_datagram, self.codec.reset_stream)
         self._tasks.append(asyncio.get_running_loop().create_task(self._housekeeping()))
 
     async def wait_heartbeat(self, timeout_s: float) -> None:
@@ -143,7 +146,10 @@ class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
             await asyncio.wait_for(self._heard.wait(), timeout_s)
         except asyncio.TimeoutError:
             link = self._link
-            heard = f"{link.datagrams_received} datagrams, {self.codec.bad_frames} bad frames" if link else "nothing"
+            unit = "reads" if self.endpoint.stream else "datagrams"
+            heard = f"{link.datagrams_received} {unit}, {self.codec.bad_frames} bad frames" if link else "nothing"
+            if link is not None and self.endpoint.stream:
+                heard += describe_down(link)
             raise NoHeartbeatError(f"no autopilot heartbeat on {self.endpoint.url} within {timeout_s:g} s "
                                    f"(received {heard}{self.gate.discovery_hint()}{self._signing_hint()})") from None
 
@@ -152,7 +158,7 @@ class Vehicle(VehicleActions, VehicleHousekeeping, VehicleReceiver):
         return f"; {stats['bad']} frames signed with another key (or replayed)" if stats and stats["bad"] else ""
 
     async def close(self) -> None:
-        """Stop the background tasks and close the socket (idempotent)."""
+        """Stop the background tasks and close the transport (idempotent)."""
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:

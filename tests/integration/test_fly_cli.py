@@ -25,7 +25,7 @@ from test_behaviour import pd_equivalent_laws  # noqa: E402
     (["--duration-s", "-3"], "must be > 0"),
     (["--tilt-max-deg", "95"], "tilt limit must be in (0, 90]"),
     (["--setpoint-rate-hz", "0"], "set-point rate"),
-    (["--connect", "tcp:1.2.3.4:5"], "unknown connection URL scheme"),
+    (["--connect", "sctp:1.2.3.4:5"], "unknown connection URL scheme"),
 ])
 def test_usage_errors_are_one_line_and_exit_2(command, bad, message, tmp_path, capsys):
     extra = ["--policy", "pd"] if command == "fly" else []

@@ -154,7 +154,7 @@ def test_sigterm_also_finishes_the_file(tmp_path):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["record", "--connect", "tcp://127.0.0.1:5760", "-o", "{tmp}/a.mcap"], "unknown connection URL scheme"),
+    (["record", "--connect", "sctp://127.0.0.1:5760", "-o", "{tmp}/a.mcap"], "unknown connection URL scheme"),
     (["record", "--connect", "udpin://127.0.0.1:{port}", "-o", "/proc/forbidden/a.mcap"], "cannot create flight log"),
     (["record", "--connect", "udpin://127.0.0.1:{port}", "-o", "{tmp}/b.mcap", "--heartbeat-timeout-s", "0.5"],
      "no autopilot heartbeat"),
