@@ -13,7 +13,7 @@ import termios
 import tty
 
 from ddpi_mav.errors import ConfigError
-from ddpi_mav.link.url import Endpoint
+from ddpi_mav.link.url import Endpoint, baud_constant
 
 
 class SerialFile:
@@ -36,17 +36,6 @@ class SerialFile:
             os.close(self.fd)
         except OSError:
             pass
-
-
-def baud_constant(baud: int, url: str) -> int:
-    """termios speed constant of ``baud`` bit/s; ConfigError listing the nearest supported ones."""
-    speed = getattr(termios, f"B{baud}", None)
-    if speed is None:
-        common = [b for b in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1500000)
-                  if hasattr(termios, f"B{b}")]
-        raise ConfigError(f"serial baud rate {baud} is not supported in {url!r}; "
-                          f"use one of {', '.join(map(str, common))}")
-    return speed
 
 
 def open_serial(path: str, baud: int, url: str) -> SerialFile:

@@ -16,7 +16,9 @@ import os
 import time
 from collections.abc import Callable
 
-from ddpi_mav.link.transport import DataHandler
+from ddpi_mav.link.udp import DatagramHandler as DataHandler
+from ddpi_mav.link.serial import SerialPort
+from ddpi_mav.link.tcp import TcpClient, TcpServer
 from ddpi_mav.link.url import Endpoint
 
 RETRY_FIRST_S = 0.1
@@ -30,11 +32,10 @@ def _reason(error: OSError) -> str:
     return os.strerror(error.errno) if error.errno else str(error)
 
 
-def _connector(endpoint: Endpoint):
+def _connector(endpoint: Endpoint) -> TcpClient | TcpServer | SerialPort:
+    """The connector of a stream endpoint: prepare(), await connect(), local_address(conn), close()."""
     if endpoint.transport == "tcp":
-        from ddpi_mav.link import tcp
-        return tcp.TcpServer(endpoint) if endpoint.direction == "in" else tcp.TcpClient(endpoint)
-    from ddpi_mav.link.serial import SerialPort
+        return TcpServer(endpoint) if endpoint.direction == "in" else TcpClient(endpoint)
     return SerialPort(endpoint)
 
 

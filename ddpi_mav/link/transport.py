@@ -11,9 +11,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Protocol
 
+from ddpi_mav.link.stream import StreamLink
+from ddpi_mav.link.udp import DatagramHandler as DataHandler
+from ddpi_mav.link.udp import UdpLink
 from ddpi_mav.link.url import Endpoint
-
-DataHandler = Callable[[bytes, tuple, int], None]
 
 
 class Transport(Protocol):
@@ -42,7 +43,5 @@ async def open_transport(endpoint: Endpoint, on_data: DataHandler,
                          on_reconnect: Callable[[], None] | None = None) -> Transport:
     """Open the transport of ``endpoint`` (LinkError/ConfigError naming it if that fails at once)."""
     if endpoint.transport == "udp":
-        from ddpi_mav.link.udp import UdpLink
         return await UdpLink.open(endpoint, on_data)
-    from ddpi_mav.link.stream import StreamLink
     return await StreamLink.open(endpoint, on_data, on_reconnect)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ipaddress
 import re
+import termios
 from dataclasses import dataclass
 
 from ddpi_mav.errors import ConfigError
@@ -97,9 +98,19 @@ def _parse_serial(text: str, url: str) -> Endpoint:
                           f"e.g. serial://{match['path']}:921600, or leave it out for {DEFAULT_BAUD}")
     else:
         baud = int(baud_text)
-    from ddpi_mav.link.serial import baud_constant
     baud_constant(baud, url)  # ConfigError for a rate the OS cannot set
     return Endpoint("out", "", 0, text, "serial", match["path"], baud)
+
+
+def baud_constant(baud: int, url: str) -> int:
+    """termios speed constant of ``baud`` bit/s; ConfigError listing the nearest supported ones."""
+    speed = getattr(termios, f"B{baud}", None)
+    if speed is None:
+        common = [b for b in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1500000)
+                  if hasattr(termios, f"B{b}")]
+        raise ConfigError(f"serial baud rate {baud} is not supported in {url!r}; "
+                          f"use one of {', '.join(map(str, common))}")
+    return speed
 
 
 def _check_host(host: str, url: str) -> None:
