@@ -23,7 +23,7 @@ from ddpi_mav.flightlog import load_training_logs
 from ddpi_mav.learn import PolicyIterationTrainer, PolynomialBasis, Trajectory, quadratic_matrix
 from ddpi_mav.quad import dataset
 from ddpi_mav.learn.laws import ControlLaw, ControlLaws
-from ddpi_mav.quad import commanded, commanded_data, loops
+from ddpi_mav.quad import bandwidth, commanded, commanded_data, loops
 
 #: relative tolerance on a negative eigenvalue of the learned value's error block (numerical noise is ~1e-5)
 VALUE_PD_RTOL = 1e-3
@@ -161,11 +161,12 @@ def fit_position(data: list[dataset.FlightData], settings: loops.LoopSettings, s
         apart = pool_reason(settings, models[0] is models[1])
         say("position loop: north and east " + (f"learned apart: {apart}" if apart else
             "learned as one law from both axes' data (their inner loops alike, costs equal, data high-passed)"))
-        law = fit_commanded(trajs, settings, gains, say, pooled=apart is None)
         h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
-        radii = check_stability(law, models, h, gain.drag_1_s[0], say)
+        law, radii, margin = bandwidth.fit_with_margins(
+            lambda s: fit_commanded(trajs, s, gains, say, pooled=apart is None),
+            lambda law: check_stability(law, models, h, gain.drag_1_s[0], say), settings, models, h, gain.drag_1_s[0], say)
         law = _replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii,
-                                         "horizontal_pooled": apart is None})
+                                         "margins": margin, "horizontal_pooled": apart is None})
         law = _replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     else:
         settings = settings.resolved(commanded=False)
