@@ -33,11 +33,14 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class Requirement:
     """What an accepted law must keep on the identified inner loop: gain margins (factors), delay margin (s) and
-    closed-loop damping (ratio)."""
+    closed-loop damping (ratio). Measured on real PX4 SIH (docs/autopilot_loop.md section 13): the laws that flew well
+    had x1.50-x4.76, 60-105 ms and 0.15-0.45; the law that oscillated x1.14, 9 ms, 0.05. 50 ms covers the companion's
+    own sampling and link (set-points every 10 ms, state-to-applied latency up to ~30 ms) and a few samples of error
+    in the identified dead time; the inner loop's gain may be 40 % higher or 30 % lower than identified."""
 
     gain_upper: float = 1.4
     gain_lower: float = 0.7
-    delay_s: float = 0.03
+    delay_s: float = 0.05
     damping: float = 0.1
 
 
