@@ -37,7 +37,7 @@ LOOPS = ("position", "attitude")
 LOOP_SHAPES = {"position": (12, 3), "attitude": (12, 3)}
 #: "realised": ``X = [e; x_d]`` (12), the input that acted (the double integrator, torque path);
 #: "commanded" (position loop, autopilot path): ``X = [e; inner; reference]`` (18), the commanded
-#: acceleration (ddpi_mav.quad.commanded). Files without the key are "realised".
+#: acceleration (ddpi_mav.quad.commanded_state). Files without the key are "realised".
 FORMULATIONS = {"realised": {"position": 12, "attitude": 12}, "commanded": {"position": 18}}
 #: the tracking-error part of every loop's augmented state (its first values)
 ERROR_SIZE = 6

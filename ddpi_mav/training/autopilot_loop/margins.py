@@ -2,12 +2,12 @@
 
 The loop is broken at the commanded acceleration ``u_c`` (m/s^2), the input the law sends and the
 autopilot's attitude loop realises. On the identified plant (sample period ``h`` s; drag ``d`` 1/s; the
-:class:`~ddpi_mav.quad.commanded.InnerModel` ARX with its dead time ``D`` samples)::
+:class:`~ddpi_mav.training.autopilot_loop.inner_model.InnerModel` ARX with its dead time ``D`` samples)::
 
     x+ = A x + B u,   u = F x   (F: the law -K [e_p, e_v, a, adot], adot = (a_k - a_{k-1}) / h)
 
 with ``x = [p, v, a_k..a_{k-n+1}, u_{k-1}..u_{k-D-n+1}]``. The loop transfer is ``L(z) = -F (zI - A)^-1 B``;
-the closed loop ``A + B F`` is the one :func:`ddpi_mav.quad.commanded.closed_loop_radius` measures.
+the closed loop ``A + B F`` is the one :func:`ddpi_mav.training.autopilot_loop.stability.closed_loop_radius` measures.
 
 Margins (docs/autopilot_loop.md section 13):
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ddpi_mav.quad.commanded import InnerModel
+from ddpi_mav.training.autopilot_loop.inner_model import InnerModel
 
 FloatArray = NDArray[np.float64]
 

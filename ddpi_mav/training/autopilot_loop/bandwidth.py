@@ -2,7 +2,7 @@
 
 The cost ``Q_e = 100, R = 1`` puts the outer loop's fast pole near 10 rad/s whatever the attitude loop is. On the
 autopilot path ``train`` learns the law with that cost, then measures its margins on the inner loop identified from
-the data (:mod:`ddpi_mav.quad.margins`); while a margin is short it learns again from the same data with the
+the data (:mod:`~ddpi_mav.training.autopilot_loop.margins`); while a margin is short it learns again from the same data with the
 horizontal input weight ``R`` raised (:data:`~ddpi_mav.quad.margins.R_FACTORS`: a lower bandwidth), and refuses the
 law, naming the margin, when even the last factor misses it.
 """
@@ -14,13 +14,14 @@ from typing import Callable
 
 from ddpi_mav.errors import InsufficientExcitationError
 from ddpi_mav.learn.laws import ControlLaw
-from ddpi_mav.quad import loops, margins
-from ddpi_mav.quad.commanded import InnerModel
+from ddpi_mav.quad.loop_settings import LoopSettings
+from ddpi_mav.training.autopilot_loop import margins
+from ddpi_mav.training.autopilot_loop.inner_model import InnerModel
 
 AXES = ("north", "east")
 
 
-def with_raised_r(settings: loops.LoopSettings, factor: float) -> loops.LoopSettings:
+def with_raised_r(settings: LoopSettings, factor: float) -> LoopSettings:
     """``settings`` with the north and east input weights multiplied by ``factor`` (down unchanged)."""
     r = tuple(float(x) for x in settings.R)
     return replace(settings, R=(r[0] * factor, r[1] * factor) + r[2:])
@@ -33,8 +34,8 @@ def _per_axis(texts: list[str | None]) -> str | None:
     return "; ".join(f"{axis} {text}" for axis, text in zip(AXES, texts) if text) or None
 
 
-def fit_with_margins(fit: Callable[[loops.LoopSettings], ControlLaw], check: Callable[[ControlLaw], dict],
-                     settings: loops.LoopSettings, models: list[InnerModel], h_s: float, drag_1_s: float, say,
+def fit_with_margins(fit: Callable[[LoopSettings], ControlLaw], check: Callable[[ControlLaw], dict],
+                     settings: LoopSettings, models: list[InnerModel], h_s: float, drag_1_s: float, say,
                      need: margins.Requirement = margins.Requirement()) -> tuple[ControlLaw, dict, dict]:
     """``(law, radii, diagnostics)``: the law ``fit(settings)`` learns, ``check`` (the stability check, which raises
     on an unstable law) passed, learned again with ``R`` raised while its margins on ``models`` miss ``need``;
