@@ -9,10 +9,10 @@ law, naming the margin, when even the last factor misses it.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 from typing import Callable
 
-from ddpi_mav.errors import InsufficientExcitationError
+from ddpi_mav.errors import DdpiError
 from ddpi_mav.learn.laws import ControlLaw
 from ddpi_mav.quad.loop_settings import LoopSettings
 from ddpi_mav.training.autopilot_loop import margins
@@ -39,7 +39,7 @@ def fit_with_margins(fit: Callable[[LoopSettings], ControlLaw], check: Callable[
                      need: margins.Requirement = margins.Requirement()) -> tuple[ControlLaw, dict, dict]:
     """``(law, radii, diagnostics)``: the law ``fit(settings)`` learns, ``check`` (the stability check, which raises
     on an unstable law) passed, learned again with ``R`` raised while its margins on ``models`` miss ``need``;
-    InsufficientExcitationError naming the margin when the last factor misses it."""
+    DdpiError naming the margin when the last factor misses it (the inner loop, not the data, is the limit)."""
     for factor in margins.R_FACTORS:
         law = fit(with_raised_r(settings, factor) if factor != 1.0 else settings)
         radii = check(law)
@@ -49,13 +49,12 @@ def fit_with_margins(fit: Callable[[LoopSettings], ControlLaw], check: Callable[
             + f": {_per_axis([m.summary() for m in found])}")
         if short is None:
             if factor != 1.0:
-                say(f"position loop: learned with R x{factor:g} on north and east (a lower bandwidth than the default "
-                    f"cost's ~10 rad/s): the default cost's law missed the margins the inner loop identified from the "
-                    f"data carries")
-            return law, radii, {"requirement": need.__dict__, "r_factor": factor,
+                say(f"position loop: learned with R x{factor:g} on north and east (a lower bandwidth than the cost's "
+                    f"own, ~10 rad/s by default): the inner loop identified from the data does not carry the cost's law")
+            return law, radii, {"requirement": asdict(need), "r_factor": factor,
                                 "axes": {axis: m.describe() for axis, m in zip(AXES, found)}}
         more = factor != margins.R_FACTORS[-1]
         say(f"position loop: {short}" + ("; learning again with a lower bandwidth" if more else ""))
-    raise InsufficientExcitationError(
+    raise DdpiError(
         f"position loop: no law keeps the margins on the inner loop identified from the data, even with R "
         f"x{margins.R_FACTORS[-1]:g}: {short}")
