@@ -80,6 +80,8 @@ class Margins:
 
     def summary(self) -> str:
         """One line of figures."""
+        if not self.radius < 1.0:
+            return f"unstable (spectral radius {self.radius:.5f} per sample)"
         return (f"gain x{self.gain_lower:.2f}..x{self.gain_upper:.2f}, delay {self.delay_s * 1000:.0f} ms "
                 f"(crossover {self.crossover_rad_s:.1f} rad/s), damping {self.damping:.2f} "
                 f"at {self.damping_rad_s:.1f} rad/s")

@@ -96,7 +96,8 @@ def _lagged_law_fit():
 def test_train_lowers_the_bandwidth_until_the_margins_hold_and_refuses_when_none_does():
     """The default cost's law (policy iteration on the lagged plant) checked on that plant seen 120 ms late (10 ms
     samples) is stable but misses the margins; learned again from the same data with R x2 it keeps them, and says so.
-    Against a requirement no factor meets, the error names the margin and the figures."""
+    Seen later still it is unstable, and learned again alike. Against a requirement no factor meets, the error names
+    the margin and the figures."""
     from ddpi_mav.errors import DdpiError
     from ddpi_mav.quad import loop_settings as loops
     from ddpi_mav.training.autopilot_loop import bandwidth
@@ -113,6 +114,10 @@ def test_train_lowers_the_bandwidth_until_the_margins_hold_and_refuses_when_none
     assert diag["axes"]["north"]["delay_s"] >= 0.03 and diag["axes"]["north"]["gain_upper"] >= 1.4
     assert any(line.startswith("position loop: north gain margin x1.0") for line in lines)
     assert any("learned with R x2 on north and east" in line for line in lines)
+    # seen 160 ms late the default cost's law is unstable there (radius 1.0068): learned again too, R x4 keeps the margins
+    lines.clear()
+    law, _, diag = bandwidth.fit_with_margins(fit, check, settings, [_arx(16, h=h)], h, DRAG, lines.append)
+    assert diag["r_factor"] == 4.0 and lines[0].endswith("north unstable (spectral radius 1.00675 per sample)")
     with pytest.raises(DdpiError, match=r"even with R x16: north delay margin 4\d\d ms at 2.5 rad/s "
                                                           r"crossover \(needs 1000 ms\)$"):
         bandwidth.fit_with_margins(fit, check, settings, [_arx(20, h=h)], h, DRAG, lines.append,
