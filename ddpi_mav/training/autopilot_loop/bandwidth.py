@@ -48,7 +48,7 @@ def fit_with_margins(fit: Callable[[LoopSettings], ControlLaw], check: Callable[
         except DdpiError as error:
             if tried is None:
                 raise
-            raise DdpiError(f"position loop: no law keeps the margins on the inner loop identified from the data: with "
+            raise DdpiError(f"no law keeps the margins on the inner loop identified from the data: with "
                             f"R x{tried:g} {short}; with R x{factor:g} not learned ({error})") from None
         found = margins.law_margins(law.linear_gains(), models, h_s, drag_1_s)
         short = _per_axis([m.shortfall(need) for m in found])
@@ -64,5 +64,5 @@ def fit_with_margins(fit: Callable[[LoopSettings], ControlLaw], check: Callable[
         tried, more = factor, factor != margins.R_FACTORS[-1]
         say(f"position loop: {short}" + ("; learning again with a lower bandwidth" if more else ""))
     raise DdpiError(
-        f"position loop: no law keeps the margins on the inner loop identified from the data, even with R "
+        f"no law keeps the margins on the inner loop identified from the data, even with R "
         f"x{margins.R_FACTORS[-1]:g}: {short}")
