@@ -4,7 +4,10 @@ Attach it to a :class:`~ddpi_mav.link.vehicle.Vehicle` before the heartbeat wait
 that arrive before the autopilot is identified are held (bounded) and written once its
 ids are known, so nothing sent from the start is lost. Messages of other senders are not
 logged (counted in :attr:`ignored`). Messages without a boot timestamp of their own get the
-vehicle-clock estimate at reception as ``t_boot_s``. Link statistics go to ``/ddpi/link``.
+vehicle-clock estimate at reception as ``t_boot_s``. Link statistics go to ``/ddpi/link``: one
+record as soon as the autopilot is known (the counters where the log begins), one per period of wall
+time after it (the link's own clock: a lockstep simulation may run faster or slower), and a last one
+at :meth:`TelemetryLogger.stop`, so a log with a known autopilot has at least two, however short.
 """
 
 from __future__ import annotations
@@ -32,19 +35,24 @@ class TelemetryLogger:
         self.all_components = all_components
         self.link_stats_period_s = link_stats_period_s
         self.written = 0
+        self.link_records = 0
         self.ignored = 0
         self.held_dropped = 0
         self.first_recv_ns: int | None = None  # host time of the first message logged (held ones included)
         self._held: list[tuple[Any, int]] = []
         self._boot_of: dict[type, Any] = {}
         self._last_estimate: dict[type, float] = {}
+        self._next_stats: float | None = None  # time.monotonic() of the next periodic link record
         self._task: asyncio.Task | None = None
         self.error: BaseException | None = None
 
     # -- lifecycle -------------------------------------------------------------------------------
     def start(self) -> TelemetryLogger:
-        """Register as a listener and start the periodic flush / link-statistics task."""
+        """Register as a listener, write the first link record if the autopilot is known and start the
+        periodic flush / link-statistics task."""
         self.vehicle.add_listener(self)
+        if self.vehicle.sysid is not None:
+            self.write_link_stats()
         self._task = asyncio.get_running_loop().create_task(self._periodic())
         return self
 
@@ -76,6 +84,8 @@ class TelemetryLogger:
             for old, t_old in held:
                 self._write(old, t_old)
         self._write(msg, t_recv_ns)
+        if not self.link_records:  # the autopilot has just been identified
+            self.write_link_stats()
 
     def _write(self, msg: Any, t_recv_ns: int) -> None:
         header = msg._header
@@ -107,18 +117,20 @@ class TelemetryLogger:
         addresses) and ``others`` (their details) what came from elsewhere; ``senders`` per sender.
         """
         self.log.write(LINK_TOPIC, link_fields(self.vehicle, logged=self.written, ignored=self.ignored), time.time_ns())
+        self.link_records += 1
+        if self._next_stats is None:  # periods counted from the first record, after its log time
+            self._next_stats = time.monotonic() + self.link_stats_period_s
 
     async def _periodic(self) -> None:
-        next_stats = time.monotonic() + self.link_stats_period_s
         try:
             while True:
                 await asyncio.sleep(0.1)
                 if self.vehicle.listener_errors:
                     raise self.vehicle.listener_errors[0]
                 self.log.flush_if_due()
-                if time.monotonic() >= next_stats and self.vehicle.sysid is not None:
-                    self.write_link_stats()
-                    next_stats += self.link_stats_period_s
+                if self._next_stats is not None and time.monotonic() >= self._next_stats:
+                    self.write_link_stats()  # one per period, never early; a late one does not shift the next
+                    self._next_stats += self.link_stats_period_s
         except asyncio.CancelledError:
             raise
         except BaseException as error:  # noqa: BLE001 - surfaced by the owner through .error

@@ -17,7 +17,8 @@ import pytest
 from ddpi_mav.commands import collect as collect_cmd
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.link.px4_modes import decode_custom_mode
-from test_fly_support import StubProcess, free_udp_port, observe_vehicle, run_cli, tracking_error_from_log
+from test_fly_support import (StubProcess, check_link_records, free_udp_port, observe_vehicle, run_cli,
+                              tracking_error_from_log)
 from tests.unit.flightlog.foxglove_check import check_flight_log
 
 DURATION_S = 20.0
@@ -47,15 +48,12 @@ def test_collect_exits_cleanly_and_reports(collected):
 def test_link_statistics_are_logged_through_the_flight(collected):
     _, out, _, _ = collected
     log = read_flight_log(out)
+    # one as logging starts, one a second of wall time, a last one as it ends: counted against the records' wall
+    # span, not the flight's DURATION_S of lockstep vehicle time (9 s or 20 s of wall time depending on the machine)
+    check_link_records(log)
     link, attitude = log.topic("/ddpi/link"), log.topic("/vehicle/attitude")
-    # about once a second of wall time, and a last one when the flight ends (a lockstep flight of DURATION_S of
-    # vehicle time takes less or more wall time depending on the machine: 9 records for 20 s seen on a fast one)
-    wall_s = (attitude.log_time_ns[-1] - attitude.log_time_ns[0]) / 1e9
-    assert len(link) >= max(3.0, wall_s / 2), (len(link), wall_s)
     assert link["lost"][-1] == 0 and link["bad_frames"][-1] == 0
     assert link["received"][-1] > len(attitude) and link["logged"][-1] >= len(attitude)
-    received = link["received"]  # grows through the flight; the last record may follow a periodic one at once
-    assert np.all(np.diff(received[:-1]) > 0) and received[-1] >= received[-2]
 
 
 def test_setpoints_at_the_requested_rate_on_the_vehicle_clock(collected):

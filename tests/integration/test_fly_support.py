@@ -99,3 +99,25 @@ async def observe_vehicle(stub_port: int, seconds: float, lockstep: bool) -> dic
             samples.append((v.position.t_boot_s, *v.position.p_ned_m, *v.position.v_ned_m_s))
             modes.add(v.mode)
         return {"samples": np.array(samples), "modes": modes, "armed": v.armed}
+
+
+def check_link_records(log, period_s: float = 1.0) -> np.ndarray:
+    """Check the ``/ddpi/link`` records of a flight log against what the logger promises whatever the machine's
+    speed: one before the first set-point (logging starts before the flight), one per ``period_s`` of wall time
+    counted from it and never early, and a last one after the last set-point; counters never decrease.
+
+    The periodic count is checked against the records' own wall span (a lockstep flight's vehicle time says
+    nothing of it), and from below only loosely: a loaded host may delay the 0.1 s tick that writes them.
+    Returns the ``received`` counter of each record.
+    """
+    link, sp = log.topic("/ddpi/link"), log.topic("/ddpi/setpoint")
+    t_ns = link.log_time_ns
+    assert len(link) >= 2, len(link)  # the first and the last, however fast the flight went
+    assert t_ns[0] <= sp.log_time_ns[0] and t_ns[-1] >= sp.log_time_ns[-1]
+    assert np.all(np.diff(t_ns) >= 0)
+    periods = (t_ns[-1] - t_ns[0]) / 1e9 / period_s
+    periodic = len(link) - 2
+    assert periods / 2 - 1 <= periodic <= periods + 0.01, (periodic, periods)
+    received = np.asarray(link["received"])
+    assert np.all(np.diff(received) >= 0) and received[-1] > received[0], received
+    return received
