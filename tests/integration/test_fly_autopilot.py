@@ -20,7 +20,7 @@ from ddpi_mav.quad.reference import Spiral
 from ddpi_mav.quad.dataset import flight_data
 from ddpi_mav.report import report
 from ddpi_mav.report.metrics import comparison, flight_metrics
-from test_fly_support import StubProcess, free_udp_port, tracking_error_from_log
+from test_fly_support import StubProcess, check_link_records, free_udp_port, tracking_error_from_log
 
 TRACK_S = 4.0
 CLIMB_SPEED_M_S = 2.0
@@ -29,7 +29,9 @@ CLIMB_SPEED_M_S = 2.0
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory):
     out, port, progress = tmp_path_factory.mktemp("autopilot") / "autopilot.mcap", free_udp_port(), []
-    config = StreamConfig(progress_period_wall_s=0.02, climb_speed_m_s=CLIMB_SPEED_M_S)
+    # progress on every set-point: what it reports then depends on vehicle time only, not on how many set-points
+    # a lockstep flight closes per 20 ms of wall time (a fast machine flies the 1 s prestream in less than that)
+    config = StreamConfig(progress_period_wall_s=0.0, climb_speed_m_s=CLIMB_SPEED_M_S)
     with StubProcess(port, lockstep=True):
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", AutopilotPolicy("pva"), Spiral(origin_ned_m=(0, 0, -1.5)), TRACK_S,
@@ -65,19 +67,19 @@ def test_setpoints_are_the_reference_as_position_targets(flown):
 
 def test_the_flight_log_records_link_statistics(flown):
     _, out, _ = flown
-    link = read_flight_log(out).topic("/ddpi/link")
-    assert len(link) >= 2  # periodic, plus the final one at the end
+    log = read_flight_log(out)
+    check_link_records(log)  # a first one, one a second of wall time, a last one: however fast the flight went
+    link = log.topic("/ddpi/link")
     assert link["received"][-1] > 1000 and link["lost"][-1] == 0 and link["logged"][-1] > 1000
-    assert np.all(np.diff(link["received"]) >= 0)
 
 
 def test_progress_reports_the_time_into_each_phase(flown):
     _, _, progress = flown
     by_phase = {phase: [p.elapsed_s for p in progress if p.phase == phase] for phase in ("prestream", "climb", "track")}
-    assert max(by_phase["prestream"]) > 0.5  # 1 s of prestream
+    assert max(by_phase["prestream"]) > 0.9  # 1 s of prestream, reported at every 10 ms set-point
     climb = np.array(by_phase["climb"])
     assert climb.max() > 1.0 and np.all(np.diff(climb) >= 0)  # the climb lasts about 1.6 s here
-    assert max(by_phase["track"]) > TRACK_S - 1.0
+    assert max(by_phase["track"]) > TRACK_S - 0.1
 
 
 def test_report_reads_it_as_flight_and_as_baseline(flown):
