@@ -22,6 +22,10 @@ from test_fly_support import (StubProcess, check_link_records, free_udp_port, ob
 from tests.unit.flightlog.foxglove_check import check_flight_log
 
 DURATION_S = 20.0
+#: bounds against a hang only: a lockstep flight goes as fast as the machine closes the loop (80 s of wall time
+#: were not enough for the torque flight with other work on the 2 cores)
+HANG_S = 300
+pytestmark = pytest.mark.timeout(HANG_S + 60)
 
 
 @pytest.fixture(scope="module", params=["autopilot", "torque"])
@@ -33,7 +37,7 @@ def collected(request, tmp_path_factory):
     with StubProcess(port, lockstep=True) as stub:
         result = run_cli("collect", "--connect", f"udpin://127.0.0.1:{port}", "--trajectory", "spiral",
                          "--duration-s", str(DURATION_S), "-o", str(out), "--inner", inner, "--rate-hz", "100",
-                         "--seed", "0", "--quiet", timeout=80)
+                         "--seed", "0", "--quiet", timeout=HANG_S)
         after = asyncio.run(observe_vehicle(stub.port, seconds=2.0, lockstep=True))
     return inner, out, result, after
 

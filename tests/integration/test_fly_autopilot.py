@@ -23,6 +23,8 @@ from ddpi_mav.report.metrics import comparison, flight_metrics
 from test_fly_support import StubProcess, check_link_records, free_udp_port, tracking_error_from_log
 
 TRACK_S = 4.0
+HANG_S = 240  # a bound against a hang: a lockstep flight goes as fast as the machine closes the loop
+pytestmark = pytest.mark.timeout(HANG_S + 60)
 CLIMB_SPEED_M_S = 2.0
 
 
@@ -35,7 +37,7 @@ def flown(tmp_path_factory):
     with StubProcess(port, lockstep=True):
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", AutopilotPolicy("pva"), Spiral(origin_ned_m=(0, 0, -1.5)), TRACK_S,
-            str(out), config=config, progress=progress.append, heartbeat_timeout_s=5.0), 60))
+            str(out), config=config, progress=progress.append, heartbeat_timeout_s=5.0), HANG_S))
     return result, out, progress
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -59,14 +60,17 @@ def test_bad_input_with_a_live_vehicle_does_not_arm_it(tmp_path):
     assert result.returncode == 2 and seen["armed"] is False
 
 
+@pytest.mark.timeout(300)
 def test_fly_laws_file_on_the_spiral(tmp_path):
     laws_path = pd_equivalent_laws(hover=0.5003).save(tmp_path / "laws.json")
     out, port = tmp_path / "fly.mcap", free_udp_port()
     with StubProcess(port, lockstep=True):
         result = run_cli("fly", "--connect", f"udpin://127.0.0.1:{port}", "--laws", str(laws_path),
-                         "--trajectory", "spiral", "--duration-s", "8", "-o", str(out), timeout=60)
+                         "--trajectory", "spiral", "--duration-s", "8", "-o", str(out), timeout=240)  # a hang bound
     assert result.returncode == 0, result.stderr
-    assert "[    track]" in result.stderr and " Hz" in result.stderr  # progress while flying
+    # progress while flying: the first line comes with the first set-point; the next ones once a second of wall
+    # time, which a lockstep flight of 11 s of vehicle time may not last on a fast machine (phases: test_fly_autopilot)
+    assert re.search(r"^\[prestream\] t +\d+\.\d s +(\d+\.\d|nan) Hz$", result.stderr, re.M), result.stderr
     log = read_flight_log(out)
     meta = log.metadata["ddpi"]
     assert json.loads(meta["behaviour"])["policy"]["kind"] == "learned"
