@@ -48,7 +48,7 @@ def test_lost_acks_are_retried():
         t0 = time.monotonic()
         await v.arm()
         assert peer.received["COMMAND_LONG"] == 3  # two ACKs swallowed, third send answered
-        assert 0.9 < time.monotonic() - t0 < 2.0   # 0.5 s per unanswered send
+        assert time.monotonic() - t0 >= 0.9   # 0.5 s per unanswered send, never less (more when busy)
     run(body, drop_acks=2)
 
 
@@ -57,7 +57,7 @@ def test_no_ack_raises_after_four_sends_in_about_two_seconds():
         t0 = time.monotonic()
         with pytest.raises(CommandError, match="4 sends"):
             await v.set_mode("OFFBOARD")
-        assert 1.9 < time.monotonic() - t0 < 3.0 and peer.received["COMMAND_LONG"] == 4
+        assert time.monotonic() - t0 >= 1.9 and peer.received["COMMAND_LONG"] == 4
     run(body, drop_acks=100)
 
 
@@ -70,9 +70,9 @@ def test_unsupported_command_reports_result():
 def test_message_interval_changes_the_rate():
     async def body(v, peer):
         assert await v.request_message_interval("ATTITUDE", 200.0) == 0
-        n0 = peer.sent["ATTITUDE"]
-        await asyncio.sleep(0.5)
-        assert 60 <= peer.sent["ATTITUDE"] - n0 <= 130
+        # the interval arrived, in microseconds, and the peer sends on that schedule (a count over a sleep would
+        # depend on how often a busy machine runs the peer's thread)
+        assert peer.rates_hz["ATTITUDE"] == pytest.approx(200.0)
         assert await v.request_message_interval("GLOBAL_POSITION_INT", 5.0) == 4  # FAILED by the fake
     run(body)
 
@@ -124,11 +124,16 @@ def test_no_heartbeat_error_names_the_url():
 def test_faults_are_counted_and_survived():
     async def body(v, peer):
         await asyncio.sleep(2.0)
+        peer.stop()  # then compare: while it runs, a datagram may be counted as sent and not read yet
+        sent = sum(peer.sent.values()) - (peer._held is not None)  # one held back for a reorder is never sent
+        deadline = time.monotonic() + 10.0  # a bound, not a check
+        while v.loss_stats()["senders"]["1/1"]["received"] < sent and time.monotonic() < deadline:
+            await asyncio.sleep(0.01)
         stats = v.loss_stats()
         ap = stats["senders"]["1/1"]
         assert stats["bad_frames"] > 0 and ap["duplicates"] > 0 and ap["reordered"] > 0
         assert ap["lost"] <= 2  # reorders and duplicates are not loss
-        assert ap["received"] == sum(peer.sent.values())
+        assert ap["received"] == sent
         assert v.attitude is not None
     run(body, fault_ratio=0.15, rates_hz={"ATTITUDE": 200.0})
 

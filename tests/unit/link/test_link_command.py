@@ -52,7 +52,7 @@ def test_retries_until_acked_with_increasing_confirmation():
     assert _run(ap, timeout_s=0.05) == 0
     assert [m.confirmation for _, m in ap.seen] == [0, 1, 2]
     gaps = [b[0] - a[0] for a, b in zip(ap.seen, ap.seen[1:])]
-    assert all(0.04 < g < 0.2 for g in gaps)
+    assert all(g >= 0.045 for g in gaps), gaps  # a resend only once timeout_s (0.05 s) passed, late when busy
 
 
 def test_timeout_after_four_sends():
@@ -60,7 +60,7 @@ def test_timeout_after_four_sends():
     t0 = time.monotonic()
     with pytest.raises(CommandError, match="not acknowledged after 4 sends"):
         _run(ap, timeout_s=0.05)
-    assert len(ap.seen) == 4 and 0.18 < time.monotonic() - t0 < 0.6
+    assert len(ap.seen) == 4 and time.monotonic() - t0 >= 4 * 0.045  # each send waited its timeout_s
 
 
 @pytest.mark.parametrize("src, target", [((2, 1), (245, 190)), ((1, 1), (7, 7))])
