@@ -44,7 +44,8 @@ def test_time_stands_still_without_setpoints_but_heartbeats_continue():
         t0, mark = stub.sim_time_s, client.mark()
         time.sleep(2.2)
         assert stub.sim_time_s == t0
-        assert 2 <= len(client.since(mark, "HEARTBEAT")) <= 4
+        # they keep coming on wall time, at most one a second (two due, one may be late on a busy machine)
+        assert 1 <= len(client.since(mark, "HEARTBEAT")) <= 4
         for _ in range(10):
             client.attitude_setpoint(HOVER)
         deadline = time.monotonic() + 3

@@ -186,9 +186,11 @@ def pair():
         yield client, stub
 
 
-def _rx_time(client: RawClient, msg) -> float:
-    with client.cond:
-        return next(t for t, m in client.msgs if m is msg)
+def _sent_with(client: RawClient, ack, hb) -> bool:
+    """True if ``hb`` came in the stub's reply to the command of ``ack``: nothing but its status texts in between
+    (no telemetry of a later step), however late a busy machine runs either thread."""
+    between = client.since(client.index_of(ack) + 1)[:client.index_of(hb) - client.index_of(ack) - 1]
+    return all(m.get_type() == "STATUSTEXT" for m in between)
 
 
 def test_heartbeat_identity_and_one_hz_of_wall_time(pair):
@@ -196,23 +198,23 @@ def test_heartbeat_identity_and_one_hz_of_wall_time(pair):
     mark = client.mark()
     time.sleep(3.2)
     beats = [(t, m) for t, m in client.timed_since(mark, "HEARTBEAT")]
-    assert 3 <= len(beats) <= 5
+    # at most one per second of wall time (paced on vehicle time at speed 5 they would be 16), and they keep
+    # coming; the gaps are not checked: the stub thread may be late for one on a busy machine
+    assert 2 <= len(beats) <= 5, [t for t, _ in beats]
     t, hb = beats[-1]
     assert (hb.type, hb.autopilot, hb.mavlink_version) == (2, 12, 3)
     assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
     assert hb.base_mode & 1 and hb.base_mode == 29  # disarmed Hold: CUSTOM_MODE | AUTO | GUIDED | STABILIZE
     assert hb.custom_mode == HOLD and hb.custom_mode & 0xFFFF == 0
     assert hb.system_status == 3
-    gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:])]
-    assert all(0.7 < g < 1.3 for g in gaps) and 0.9 < sum(gaps) / len(gaps) < 1.1, gaps  # wall time at speed 5
 
 
 def test_arm_is_acked_and_sets_the_armed_bit_at_once(pair):
     client, _stub = pair
     ack = client.command(400, 1)
     assert ack.result == 0 and (ack.target_system, ack.target_component) == (245, 190)
-    hb = client.wait("HEARTBEAT", lambda m: m.base_mode & 128, after=client.index_of(ack), timeout=0.5)
-    assert _rx_time(client, hb) - _rx_time(client, ack) < 0.05  # sent at once, not at the next 1 Hz tick
+    hb = client.wait("HEARTBEAT", lambda m: m.base_mode & 128, after=client.index_of(ack))
+    assert _sent_with(client, ack, hb)  # sent at once with the ACK, not at the next 1 Hz tick
     assert hb.base_mode == 157 and hb.system_status == 4
 
 
@@ -227,8 +229,8 @@ def test_offboard_needs_fresh_setpoints_then_heartbeat_shows_it(pair):
         time.sleep(0.01)
     ack = client.command(176, 1 | 128, 6, 0)
     assert ack.result == 0
-    hb = client.wait("HEARTBEAT", lambda m: m.custom_mode == OFFBOARD, after=client.index_of(ack), timeout=0.5)
-    assert _rx_time(client, hb) - _rx_time(client, ack) < 0.05 and hb.base_mode & 128
+    hb = client.wait("HEARTBEAT", lambda m: m.custom_mode == OFFBOARD, after=client.index_of(ack))
+    assert _sent_with(client, ack, hb) and hb.base_mode & 128
     assert stub.truth().mode == "OFFBOARD"
 
 
@@ -261,8 +263,7 @@ def test_sends_to_gcs_until_heard_then_replies_to_every_peer():
         other.wait("ATTITUDE", timeout=2)
         gcs.heartbeat()
         mark_g, mark_o = gcs.mark(), other.mark()
-        time.sleep(0.3)
-        assert gcs.since(mark_g, "ATTITUDE") and other.since(mark_o, "ATTITUDE")
+        gcs.wait("ATTITUDE", after=mark_g), other.wait("ATTITUDE", after=mark_o)  # both served (bounded waits)
         assert stub.stats()["peers"] == 2
     finally:
         gcs.close()
