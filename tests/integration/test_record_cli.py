@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -105,10 +106,16 @@ def test_summary_rates_cover_the_messages_held_before_the_first_heartbeat(tmp_pa
     assert proc.returncode == 0, stderr
     rates = {line.split()[0]: float(line.split()[2]) for line in stdout.splitlines() if line.startswith("/vehicle/")}
     log = read_flight_log(out)
-    assert len(log.topic("/vehicle/attitude")) == peer.sent["ATTITUDE"]  # the held messages are logged ...
+    att = log.topic("/vehicle/attitude")
+    assert len(att) == peer.sent["ATTITUDE"]  # the held messages are logged ...
     print(f"\nATTITUDE sent at {peer.config.rates_hz['ATTITUDE']:g} Hz, summary says {rates['/vehicle/attitude']} Hz")
-    assert rates["/vehicle/attitude"] == pytest.approx(50.0, rel=0.06)  # ... and the rate counts their time too
-    assert rates["/vehicle/local_position"] == pytest.approx(30.0, rel=0.06)
+    # ... and the rates count their time too: the summary's time covers the messages' own span (from the first
+    # heartbeat it would be a second short); how long the recorder then takes to stop varies with the machine's load,
+    # so the rates are checked against that time, not against the 50 Hz the peer sent at
+    recorded_s = float(re.search(r"messages in ([0-9.]+) s", stdout).group(1))
+    assert recorded_s >= (att.log_time_ns[-1] - att.log_time_ns[0]) / 1e9 - 0.05, recorded_s
+    for topic in ("/vehicle/attitude", "/vehicle/local_position"):
+        assert rates[topic] == pytest.approx(len(log.topic(topic)) / recorded_s, rel=0.02), topic  # 0.1 s printed
 
 
 def test_faulty_sender_keeps_recording(tmp_path):

@@ -18,6 +18,13 @@ pytestmark = pytest.mark.timeout(60)
 OFFBOARD = 393216
 
 
+async def _until(condition, timeout_s=10.0):
+    """Wait until ``condition()`` holds, at most ``timeout_s`` (a bound: the assertion that follows checks)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        await asyncio.sleep(0.01)
+
+
 class Stray:
     """A stranger's socket on loopback: sends what it is told, counts what comes back."""
 
@@ -47,10 +54,12 @@ class Stray:
         self.sock.close()
 
 
-async def _stray_traffic(stray, dest, seconds, per_tick=8):
-    """Garbage, foreign autopilot frames and oversized datagrams, ~per_tick x 200 per second."""
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+async def _stray_traffic(stray, dest, seconds, per_tick=8, min_ticks=40):
+    """Garbage, foreign autopilot frames and oversized datagrams, ~per_tick x 200 per second, for ``seconds`` and at
+    least ``min_ticks`` ticks (a busy machine runs fewer of them in the time)."""
+    end, ticks = time.monotonic() + seconds, 0
+    while time.monotonic() < end or ticks < min_ticks:
+        ticks += 1
         for k in range(per_tick):
             stray.send(dest, [b"\xfd\x09garbage", stray.heartbeat(), bytes(5000)][k % 3])
         await asyncio.sleep(0.005)
@@ -72,6 +81,7 @@ def test_replies_go_only_to_the_vehicle_never_to_a_stray_sender():
                 vehicle.send(vehicle.codec.mav.set_attitude_target_encode(0, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5))
                 await asyncio.sleep(0.005)
             await noise
+            await _until(lambda: peer.received["SET_ATTITUDE_TARGET"] >= 200)  # the peer's thread reads them
             assert stray.replies() == 0
             assert peer.received["SET_ATTITUDE_TARGET"] == 200 and peer.armed
             stats = vehicle.loss_stats()
@@ -101,7 +111,8 @@ def test_which_vehicle_sysid_flag_and_the_warning_naming_every_autopilot(wanted)
             for _ in range(3):
                 stray.send(vehicle.local_address, stray.heartbeat())
                 await asyncio.sleep(0.05)
-            if wanted is None:
+            if wanted is None:  # the warning comes once the peer's heartbeat is heard too
+                await _until(lambda: any("42/1" in w and "1/1" in w for w in warnings))
                 assert vehicle.sysid == 42 and any("42/1" in w and "1/1" in w for w in warnings)
             else:
                 assert vehicle.sysid == 1 and vehicle.mode == "HOLD" and not warnings
@@ -119,13 +130,13 @@ def test_oversized_datagrams_are_dropped_unread_and_kernel_drops_are_counted():
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             tx.sendto(bytes(65000), link.local_address)
             tx.sendto(bytes(100), link.local_address)
-            await asyncio.sleep(0.1)
+            await _until(lambda: got)
             assert got == [100] and link.oversized == 1
             for _ in range(20000):   # the loop does not read meanwhile: the receive queue overflows
                 tx.sendto(bytes(1000), link.local_address)
             await asyncio.sleep(0.3)
             tx.sendto(bytes(10), link.local_address)   # queued after the drops: carries their count
-            await asyncio.sleep(0.1)
+            await _until(lambda: got[-1] == 10)
         stats = link.stats()
         link.close()
         assert stats["os_dropped"] > 0
@@ -147,7 +158,7 @@ def test_undecodable_px4_messages_are_not_counted_as_lost():
                         frame[7:10] = (380 + i % 2 * 31).to_bytes(3, "little")   # ids 380 / 411
                     tx.sendto(bytes(frame), vehicle.local_address)
                     await asyncio.sleep(0.001)
-            await asyncio.sleep(0.2)
+            await _until(lambda: vehicle.loss_stats()["vehicle"]["received"] >= 301)
             stats = vehicle.loss_stats()
             assert stats["vehicle"]["lost"] == 0 and stats["vehicle"]["received"] == 301
         finally:
@@ -163,15 +174,18 @@ def test_identifies_as_an_onboard_controller_of_the_vehicle():
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rx:
             rx.setblocking(False)
             rx.sendto(ap.encode(ap.mav.heartbeat_encode(2, 12, 29, 0, 3)), vehicle.local_address)
-            await asyncio.sleep(1.3)   # our 1 Hz heartbeat goes out once the vehicle is pinned
-            await vehicle.close()
             beats = []
-            while True:
-                try:
-                    data = rx.recvfrom(4096)[0]
-                except BlockingIOError:
-                    break
-                beats += [m for m in ap.feed(data, datagram=True) if m.get_type() == "HEARTBEAT"]
+
+            def heard():  # our 1 Hz heartbeat goes out once the vehicle is pinned
+                while True:
+                    try:
+                        data = rx.recvfrom(4096)[0]
+                    except BlockingIOError:
+                        return bool(beats)
+                    beats.extend(m for m in ap.feed(data, datagram=True) if m.get_type() == "HEARTBEAT")
+
+            await _until(heard)
+            await vehicle.close()
         hb = beats[0]
         assert vehicle.loss_stats()["others"]["own_echoes"] == 0
         assert hb.type == dialect.MAV_TYPE_ONBOARD_CONTROLLER and hb.autopilot == dialect.MAV_AUTOPILOT_INVALID
