@@ -55,7 +55,7 @@ async def _scenario(port: int, stub: StubServer) -> dict:
         t_end = time.monotonic() + 5.0
         async for mode in telemetry.subscribe_flight_mode():  # reported on every heartbeat
             modes.append(mode)
-            if time.monotonic() >= t_end:
+            if time.monotonic() >= t_end and len(modes) >= 4:  # 5 s held, and 4 heartbeats seen however late
                 break
         out["modes"] = modes
         out["active"] = await offboard.is_active()

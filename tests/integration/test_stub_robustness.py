@@ -86,6 +86,13 @@ def test_loss_drops_that_fraction_of_outgoing_datagrams():
     assert 0.3 * 400 < got < 0.7 * 400  # ATTITUDE at 100 Hz for 4 s of vehicle time, half of it lost
 
 
+def _until(condition, timeout_s: float = 10.0) -> None:
+    """Wait until ``condition()`` holds, at most ``timeout_s`` (a bound: the assertion that follows checks)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
 def _signed_client(stub_addr) -> RawClient:
     c = RawClient(stub_addr=stub_addr)
     s = c.mav.signing
@@ -113,15 +120,18 @@ def test_signing_signs_output_and_drops_unsigned_bad_and_replayed_input():
         mark = signed.mark()
         signed.send_bytes(frame)
         signed.send_bytes(frame)  # replay of the same signed frame
-        time.sleep(0.3)
+        signed.wait("COMMAND_ACK", lambda m: m.command == 31000, after=mark)
+        _until(lambda: stub.stats()["signature_rejects"] > rejects)  # the replay handled (after the first, in order)
         acks = [m for m in signed.since(mark, "COMMAND_ACK") if m.command == 31000]
         assert len(acks) == 1 and stub.stats()["signature_rejects"] > rejects
 
         wrong = bytearray(_frame(signed.mav, signed.mav.command_long_encode(1, 1, 31001, 0, 0, 0, 0, 0, 0, 0, 0)))
         wrong[-1] ^= 0x55  # bad signature
         mark = signed.mark()
+        rejects = stub.stats()["signature_rejects"]
         signed.send_bytes(bytes(wrong))
-        time.sleep(0.3)
+        _until(lambda: stub.stats()["signature_rejects"] > rejects)
+        assert stub.stats()["signature_rejects"] > rejects
         assert not [m for m in signed.since(mark, "COMMAND_ACK") if m.command == 31001]
 
         checker = mavlink2.MAVLink(None)

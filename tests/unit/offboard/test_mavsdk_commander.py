@@ -7,6 +7,7 @@ autopilot heartbeat goes in, MAVSDK's frames come out and are decoded with our c
 import asyncio
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -41,9 +42,9 @@ def test_mavsdk_commander_satisfies_the_protocol():
     assert isinstance(MavsdkCommander(vehicle=None), Commander)
 
 
-async def _offboard_frames(calls, name: str, interval_s: float = 0.01) -> list:
+async def _offboard_frames(calls, name: str, interval_s: float = 0.01, spans: list | None = None) -> list:
     """Run ``calls(offboard, k)`` for each k on a real MAVSDK (raw://) seeing one autopilot heartbeat; the
-    frames of message ``name`` it emitted, decoded."""
+    frames of message ``name`` it emitted, decoded. ``spans`` gets the wall seconds from the first call to the end."""
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.offboard import OffboardAsync
 
@@ -59,10 +60,13 @@ async def _offboard_frames(calls, name: str, interval_s: float = 0.01) -> list:
         system = await mavsdk.first_autopilot(timeout_s=3.0)
         assert system is not None
         offboard = OffboardAsync(system)
+        t0 = time.monotonic()
         for call in calls:
             await call(offboard)
             await asyncio.sleep(interval_s)
         await asyncio.sleep(0.05)
+        if spans is not None:
+            spans.append(time.monotonic() - t0)
     finally:
         mavsdk.destroy()
     return [m for d in out for m in decoder.feed(d) if m.get_type() == name]
@@ -74,8 +78,10 @@ def test_mavsdk_41_set_actuator_control_alone_does_not_stream_at_the_call_rate()
         sp = SetpointSample(0.0, 0, "actuator", None, 0.5, (0.0, 0.0, k * 1e-3))
         return lambda offboard: offboard.set_actuator_control(actuator_control_of(sp))
 
-    sent = asyncio.run(_offboard_frames([call(k) for k in range(100)], "SET_ACTUATOR_CONTROL_TARGET"))
-    assert 1 <= len(sent) <= 30  # MAVSDK's 20 Hz repeat at most, not one per call
+    spans: list[float] = []
+    sent = asyncio.run(_offboard_frames([call(k) for k in range(100)], "SET_ACTUATOR_CONTROL_TARGET", spans=spans))
+    # MAVSDK's 20 Hz repeat at most (over the calls' wall time: 1 s idle, longer when busy), not one per call
+    assert 1 <= len(sent) <= 20 * spans[0] * 1.5 + 2, (len(sent), spans)
 
 
 def test_mavsdk_position_setpoints_go_out_at_once_in_local_ned_with_the_right_mask():
