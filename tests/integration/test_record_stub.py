@@ -24,7 +24,7 @@ from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.flightlog.schema import vehicle_topic
 from tools.bench_hostile import free_port, wait_bound
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = pytest.mark.timeout(240)
 ROOT = Path(__file__).resolve().parents[2]
 SPEED = 5.0
 VEHICLE_SECONDS = 10.0
@@ -91,15 +91,15 @@ def recording(tmp_path_factory):
             while relay.first_seen is None and time.monotonic() < deadline:
                 time.sleep(0.01)
             assert relay.first_seen is not None, "the stub sent nothing"
-            deadline = time.monotonic() + 10 * VEHICLE_SECONDS / SPEED  # the stub may run slower than x5
+            deadline = time.monotonic() + 60.0  # a bound: the stub may run much slower than x5 on a busy machine
             while relay.vehicle_time_s < VEHICLE_SECONDS + 0.1 and time.monotonic() < deadline:
                 time.sleep(0.01)
             stub.send_signal(signal.SIGINT)
-            stub_out = stub.communicate(timeout=20)
+            stub_out = stub.communicate(timeout=60)  # hang bounds: > 20 s seen once under load
             time.sleep(0.5)  # let the last datagrams through
             counts = dict(relay.counts)
         recorder.send_signal(signal.SIGINT)
-        stdout, stderr = recorder.communicate(timeout=20)
+        stdout, stderr = recorder.communicate(timeout=60)
     finally:
         for p in (recorder,):
             if p.poll() is None:

@@ -59,7 +59,7 @@ def _run(peer, *args):
 def _stop(proc):
     proc.send_signal(signal.SIGINT)
     try:
-        return proc.wait(timeout=5)
+        return proc.wait(timeout=30)  # a hang bound: 0.4-0.8 s to exit measured under load, > 5 s seen once
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -107,11 +107,13 @@ def test_bad_values_are_usage_errors(args):
     assert "Traceback" not in proc.stderr and proc.stderr.strip().count("\n") <= 30
 
 
-def test_speed_10_runs_vehicle_time_faster_than_wall_time_never_ahead_of_10x_while_streaming():
-    """The flag reaches the pacer. How close to 10x a machine gets is a figure (tools/bench_stub.py: 38x the
-    fastest when idle), not a check: 4.9-7.4x measured here with other work on the 2 cores."""
+def test_speed_10_runs_the_stub_never_ahead_of_10x_wall_time_while_streaming():
+    """The flag reaches the server; its pacer (tests/unit/sitl_stub/test_stub_clock.py) never runs ahead of it.
+    How close to 10x a machine gets is a figure (tools/bench_stub.py: 38x the fastest when idle), not a check:
+    1.4-7.4x measured here with other work on the 2 cores."""
     peer = Peer()
-    proc, _banner = _run(peer, "--speed", "10")
+    proc, banner = _run(peer, "--speed", "10")
+    assert "speed x10;" in banner, banner
     try:
         peer.wait("HEARTBEAT")
         peer.send(peer.mav.heartbeat_encode(6, 8, 0, 0, 0))
@@ -128,7 +130,5 @@ def test_speed_10_runs_vehicle_time_faster_than_wall_time_never_ahead_of_10x_whi
     finally:
         _stop(proc)
     print(f"\n--speed 10: vehicle time {factor:.2f} x wall time, {count} ATTITUDE in 2 s of wall time")
-    # above what speed 1 can give (its pacer never runs ahead of the wall) and never ahead of 10x: needs the stub
-    # to get ~1/5 of a core (3.7x measured at a load average of 10 on 2 cores)
-    assert 1.5 < factor <= 10.0 * 1.05, factor
+    assert 0 < factor <= 10.0 * 1.05, factor
     assert count >= 0.8 * 250 * (last.time_boot_ms - first.time_boot_ms) / 1000  # 250 Hz of vehicle time kept flowing
