@@ -7,7 +7,6 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
-import time
 
 import pytest
 
@@ -17,7 +16,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync, OrbitYawBehavior  # noqa:
 
 from sitl_stub.server import StubConfig, StubServer  # noqa: E402
 
-pytestmark = pytest.mark.timeout(90)
+pytestmark = pytest.mark.timeout(300)  # a hang bound: the limits below are in vehicle time
 SPEED = 5.0
 HOME = (47.397742, 8.545594, 488.0)
 EARTH_RADIUS_M = 6371000.0  # a few cm of difference from the stub's radius over 15 m do not matter here
@@ -31,15 +30,16 @@ def _free_udp_port() -> int:
 
 
 async def _until(stub: StubServer, pred, timeout_s: float, every=None) -> None:
-    """Poll the stub's true state until ``pred(truth)``; ``every(truth)`` sees each sample."""
-    deadline = time.monotonic() + timeout_s
+    """Poll the stub's true state until ``pred(truth)``, within ``timeout_s`` of wall time at SPEED, counted in the
+    stub's vehicle time (a busy machine runs it slower than SPEED); ``every(truth)`` sees each sample."""
+    t_limit = stub.truth().t_boot_s + timeout_s * SPEED
     while True:
         tr = stub.truth()
         if every is not None:
             every(tr)
         if pred(tr):
             return
-        assert time.monotonic() < deadline, f"timed out in {tr.mode} at {tr.p_ned_m}"
+        assert tr.t_boot_s < t_limit, f"timed out in {tr.mode} at {tr.p_ned_m}"
         await asyncio.sleep(0.01)
 
 

@@ -9,11 +9,11 @@ import pytest
 
 from tests.integration.test_stub_rawclient import HOVER, OFFBOARD, connected
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = pytest.mark.timeout(180)
 SPEED = 5.0
 
 
-def _wait_sim(stub, t_s, timeout=10.0):
+def _wait_sim(stub, t_s, timeout=60.0):  # a bound for a stuck clock: a busy machine runs the stub slower than x5
     deadline = time.monotonic() + timeout
     while stub.sim_time_s < t_s:
         assert time.monotonic() < deadline, f"vehicle time stuck at {stub.sim_time_s}"
