@@ -22,6 +22,10 @@ from ddpi_mav.quad.reference import Spiral
 from test_fly_support import ENV, ROOT, StubProcess, free_udp_port, observe_vehicle
 
 CONFIG = StreamConfig(progress_period_wall_s=0.02)
+#: bounds against a hang only: a lockstep flight goes as fast as the machine closes the loop (40 s of wall time
+#: were not enough to reach 0.5 s of tracking and then see the link lost, twice in 3 runs under load)
+HANG_S = 240
+pytestmark = pytest.mark.timeout(HANG_S + 60)
 
 
 async def fly_and_interfere(port: int, out, interfere, track_s: float = 0.5):
@@ -34,7 +38,7 @@ async def fly_and_interfere(port: int, out, interfere, track_s: float = 0.5):
             interfere()
 
     result = await asyncio.wait_for(fly(f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)),
-                                        30.0, str(out), config=CONFIG, progress=progress, heartbeat_timeout_s=5.0), 40)
+                                        30.0, str(out), config=CONFIG, progress=progress, heartbeat_timeout_s=5.0), HANG_S)
     return result, when.get("t_ns")
 
 
@@ -113,7 +117,7 @@ def test_leaving_the_geofence_box_stops_the_flight(tmp_path):
     with StubProcess(port, lockstep=True):
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 30.0, str(out),
-            config=config, heartbeat_timeout_s=5.0), 40))
+            config=config, heartbeat_timeout_s=5.0), HANG_S))
     assert result.stop_reason is StopReason.GEOFENCE, result.detail
     pos = read_flight_log(out).topic("/vehicle/local_position")
     assert pos["z"].min() > -1.8  # stopped soon after crossing d = -1.5 m (the spiral climbs at 0.8 m/s)
@@ -127,7 +131,7 @@ def refused(tmp_path_factory):
     with StubProcess(port, "--param", "COM_OF_LOSS_T=0", lockstep=True) as stub:
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 5.0, str(out),
-            config=CONFIG, heartbeat_timeout_s=5.0, progress=progress.append), 40))
+            config=CONFIG, heartbeat_timeout_s=5.0, progress=progress.append), HANG_S))
         after = asyncio.run(observe_vehicle(stub.port, seconds=0.2, lockstep=True))
     return result, out, progress, after
 
@@ -171,7 +175,7 @@ def test_ctrl_c_is_user_abort_exit_130_and_the_log_is_complete(tmp_path, command
                 if "[    track]" in line or time.monotonic() > deadline:
                     break
             proc.send_signal(signal.SIGINT)
-            stdout, stderr = proc.communicate(timeout=20)
+            stdout, stderr = proc.communicate(timeout=60)  # a hang bound
         finally:
             if proc.poll() is None:
                 proc.kill()
