@@ -52,10 +52,12 @@ async def _scenario(port: int, stub: StubServer) -> dict:
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.51))
         await offboard.start()
         modes = []
-        t_end = time.monotonic() + 5.0
+        t_end, t_end_vehicle = time.monotonic() + 5.0, stub.truth().t_boot_s + 5.0
         async for mode in telemetry.subscribe_flight_mode():  # reported on every heartbeat
             modes.append(mode)
-            if time.monotonic() >= t_end and len(modes) >= 4:  # 5 s held, and 4 heartbeats seen however late
+            # 5 s held (MAVSDK's watchdog runs on wall time), 4 heartbeats and 5 s of flight (vehicle time, which
+            # the stub runs slower than real time on a busy machine) seen
+            if time.monotonic() >= t_end and len(modes) >= 4 and stub.truth().t_boot_s >= t_end_vehicle:
                 break
         out["modes"] = modes
         out["active"] = await offboard.is_active()
