@@ -21,7 +21,7 @@ from ddpi_mav.quad.behaviour import BehaviourPolicy
 from ddpi_mav.quad.reference import Spiral
 from test_fly_support import ENV, ROOT, StubProcess, free_udp_port, observe_vehicle
 
-CONFIG = StreamConfig(progress_period_wall_s=0.02)
+CONFIG = StreamConfig(progress_period_wall_s=0.0)  # progress on every set-point: its times are vehicle time only
 #: bounds against a hang only: a lockstep flight goes as fast as the machine closes the loop (40 s of wall time
 #: were not enough to reach 0.5 s of tracking and then see the link lost, twice in 3 runs under load)
 HANG_S = 240
