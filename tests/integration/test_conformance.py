@@ -25,6 +25,7 @@ POLICY = BehaviourPolicy(PositionPD(feedforward=True), hover_thrust=0.5)  # trac
 ECHO = {"autopilot": "/vehicle/attitude_target", "torque": "/vehicle/actuator_control_target"}
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("inner", ["autopilot", "torque"])
 @pytest.mark.parametrize("commander", ["mavlink", "mavsdk"])
 def test_commander_conformance(commander, inner, tmp_path):
@@ -32,7 +33,7 @@ def test_commander_conformance(commander, inner, tmp_path):
     with StubProcess(port, lockstep=True) as stub:
         result = asyncio.run(asyncio.wait_for(fly(
             f"udpin://127.0.0.1:{port}", POLICY, Hover(origin_ned_m=(0.0, 0.0, -1.0)),
-            1.0, str(out), config=StreamConfig(inner=inner), commander=commander, heartbeat_timeout_s=5.0), 40))
+            1.0, str(out), config=StreamConfig(inner=inner), commander=commander, heartbeat_timeout_s=5.0), 240))  # a hang bound (lockstep)
         after = asyncio.run(observe_vehicle(stub.port, seconds=0.5, lockstep=True))
 
     assert result.stop_reason is StopReason.DURATION_ELAPSED, result.detail

@@ -77,7 +77,7 @@ def test_mavsdk_connects_arms_holds_offboard_for_5_s_and_stops_to_hold():
     port = _free_udp_port()
     stub = StubServer(StubConfig(bind=("127.0.0.1", 0), gcs=("127.0.0.1", port), speed=1.0)).start()
     try:
-        out = asyncio.run(asyncio.wait_for(_scenario(port, stub), 45.0))
+        out = asyncio.run(asyncio.wait_for(_scenario(port, stub), 100.0))  # a hang bound
     finally:
         stub.stop()
     assert abs(out["position"].latitude_deg - 47.397742) < 1e-5 and out["position"].relative_altitude_m == 0

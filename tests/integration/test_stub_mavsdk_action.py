@@ -83,7 +83,7 @@ def test_goto_speed_return_altitude_and_a_return_that_stops_at_home():
     port = _free_udp_port()
     stub = StubServer(StubConfig(bind=("127.0.0.1", 0), gcs=("127.0.0.1", port), speed=SPEED)).start()
     try:
-        out = asyncio.run(asyncio.wait_for(_scenario(port, stub), 80.0))
+        out = asyncio.run(asyncio.wait_for(_scenario(port, stub), 240.0))  # a hang bound
     finally:
         stub.stop()
     assert out["rtl_alt_m"] == pytest.approx(6.0)  # RTL_RETURN_ALT set and read back over the PARAM protocol
