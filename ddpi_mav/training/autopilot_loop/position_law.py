@@ -6,8 +6,9 @@ the inner loop's lag (:mod:`~ddpi_mav.training.autopilot_loop.inner_model`), whi
 a fast inner loop leaves the law to the caller's realised-input fit; else the consistent-data choice
 (:mod:`~ddpi_mav.training.autopilot_loop.consistency`), the dead time, the commanded trajectories with
 exogenous instruments (:mod:`~ddpi_mav.training.autopilot_loop.instruments`), policy iteration per axis
-(:mod:`~ddpi_mav.training.autopilot_loop.fit`) and the stability check on the inner loop identified from
-the data (:mod:`~ddpi_mav.training.autopilot_loop.stability`). Progress goes to ``say``.
+(:mod:`~ddpi_mav.training.autopilot_loop.fit`), the stability check on the inner loop identified from
+the data (:mod:`~ddpi_mav.training.autopilot_loop.stability`) and its margins, the bandwidth lowered while
+they are short (:mod:`~ddpi_mav.training.autopilot_loop.bandwidth`). Progress goes to ``say``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from ddpi_mav.dataset.flight_data import FlightData, initial_gains
 from ddpi_mav.learn.laws import ControlLaw
 from ddpi_mav.quad.loop_settings import LoopSettings
 from ddpi_mav.quad.realised_input import ThrustGain, estimate_thrust_gain
-from ddpi_mav.training.autopilot_loop import consistency, inner_model, instruments, pieces
+from ddpi_mav.training.autopilot_loop import bandwidth, consistency, inner_model, instruments, pieces
 from ddpi_mav.training.autopilot_loop.fit import fit_commanded, pool_reason
 from ddpi_mav.training.autopilot_loop.stability import check_stability
 from ddpi_mav.training.checks import check_enough
@@ -98,10 +99,11 @@ def _commanded_law(cpieces: list[pieces.CommandedPiece], gain: ThrustGain, setti
     apart = pool_reason(settings, models[0] is models[1])
     say("position loop: north and east " + (f"learned apart: {apart}" if apart else
         "learned as one law from both axes' data (their inner loops alike, costs equal, data high-passed)"))
-    law = fit_commanded(trajs, settings, gains, say, pooled=apart is None)
     h = float(np.median(np.concatenate([np.diff(t.t) for t in trajs])))
-    radii = check_stability(law, models, h, gain.drag_1_s[0], say)
+    law, radii, margin = bandwidth.fit_with_margins(
+        lambda s: fit_commanded(trajs, s, gains, say, pooled=apart is None),
+        lambda law: check_stability(law, models, h, gain.drag_1_s[0], say), settings, models, h, gain.drag_1_s[0], say)
     law = dataclasses.replace(law, diagnostics={**law.diagnostics, "instruments": first_stage, "closed_loop_radius": radii,
-                                                 "horizontal_pooled": apart is None})
+                                                 "margins": margin, "horizontal_pooled": apart is None})
     law = dataclasses.replace(law, diagnostics={**law.diagnostics, "dead_time_s": delay, "dead_time_fit": fit})
     return law
