@@ -24,7 +24,7 @@ def px4_sitl_dir() -> Path:
 
 
 #: modules whose tests take 30-80 s each on the 2-core machine (pytest --durations)
-LONGEST_FIRST = {"test_quad_pipeline", "test_demo", "test_train_cli", "test_px4_logs", "test_train_noisy", "test_collect"}
+LONGEST_FIRST = {"test_px4_sitl", "test_quad_pipeline", "test_demo", "test_train_cli", "test_px4_logs", "test_train_noisy", "test_collect"}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
