@@ -13,7 +13,8 @@ body-rate RMS above 2x the PD's. ``train``'s outcome is kept with its one-line r
     python tools/px4_envelope.py --only default,tau0.12 --jobs 2     # a subset, two PX4s at a time
     python tools/px4_envelope.py --list                              # the airframes and their parameters
 
-``run(**kw)`` returns one dict per airframe. ``--jobs`` PX4s run side by side on instances ``--instance`` + k.
+``run(**kw)`` returns one dict per airframe (in ``--only``'s order). ``--jobs`` PX4s run side by side on
+instances ``--instance`` + k (+ jobs where another PX4 holds it).
 The achieved set-point rate of every flight is in the table: a machine that cannot follow the speed factor
 (``--speed``) lowers it and degrades the flights.
 """
@@ -239,10 +240,11 @@ def run(only: tuple[str, ...] | None = None, jobs: int = 1, speed: float | None 
         fly_s: float = 30.0, instance: int = 1, sitl_dir: str | Path = SITL_DIR, work_dir: str | Path | None = None,
         say=lambda text: None) -> list[dict[str, Any]]:
     """The sweep (or the airframes named in ``only``), ``jobs`` PX4s at a time on instances ``instance`` + k."""
-    chosen = [af for af in SWEEP if only is None or af.name in only]
-    unknown = set(only or ()) - {af.name for af in SWEEP}
+    by_name = {af.name: af for af in SWEEP}
+    unknown = set(only or ()) - set(by_name)
     if unknown:
         raise ValueError(f"unknown airframe(s) {sorted(unknown)}; --list names them")
+    chosen = list(SWEEP) if only is None else [by_name[name] for name in only]  # in the order given
     with tempfile.TemporaryDirectory(prefix="px4_envelope_") as tmp:
         work = Path(work_dir or tmp)
         sitl = runnable(sitl_dir, work)
@@ -252,8 +254,8 @@ def run(only: tuple[str, ...] | None = None, jobs: int = 1, speed: float | None 
 
         def one(af: Airframe) -> dict[str, Any]:
             k = slots.get()
-            try:  # this slot's instance first, then the ones no other slot starts with
-                mine = [instance + k] + [instance + jobs + j for j in range(k, 24, jobs)]
+            try:  # this slot's instance, or if another PX4 holds it, the next one no other slot starts with
+                mine = [instance + k, instance + k + jobs]
                 return airframe_run(af, sitl, mine, work / af.name, speed, collect_s, fly_s, say)
             except Exception as error:  # noqa: BLE001 - one airframe's failure is a row of the table
                 return {"airframe": af.name, "params": af.params, "error": f"{type(error).__name__}: {error}"}
