@@ -28,6 +28,7 @@ import queue
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -43,7 +44,7 @@ if str(ROOT) not in sys.path:
 
 from ddpi_mav.flightlog import read_flight_log  # noqa: E402
 from ddpi_mav.report.metrics import flight_metrics, tracking_series  # noqa: E402
-from tools.px4_sitl import ARMABLE, SITL_DIR, px4_process, runnable  # noqa: E402
+from tools.px4_sitl import ARMABLE, LINK_LOSS_S, SITL_DIR, px4_process, runnable  # noqa: E402
 
 SETTLE_S = 5.0
 OSC_CUTOFF_HZ = 1.0
@@ -87,6 +88,7 @@ SWEEP: tuple[Airframe, ...] = (
     scaled("rate_p1.4", 1.4, "MC_ROLLRATE_P", "MC_PITCHRATE_P"),
 )
 FLIGHTS = {"learned": [], "pd": ["--policy", "pd"], "autopilot": ["--policy", "autopilot"]}
+
 
 
 def cli(args: list[str], timeout_s: float = 1800.0) -> subprocess.CompletedProcess:
@@ -152,7 +154,7 @@ def train_outcome(done: subprocess.CompletedProcess) -> dict[str, Any]:
 
 
 def airframe_run(af: Airframe, sitl: Path, instances: list[int], work: Path, speed: float | None,
-                 collect_s: float, fly_s: float, say=print) -> dict[str, Any]:
+                 collect_s: float, fly_s: float, say=print, link_loss_s: float = LINK_LOSS_S) -> dict[str, Any]:
     """collect -> train -> the three flights on a fresh PX4 with ``af``'s parameters; every figure."""
     work.mkdir(parents=True, exist_ok=True)
     res: dict[str, Any] = {"airframe": af.name, "params": af.params, "seed": af.seed}
@@ -162,7 +164,7 @@ def airframe_run(af: Airframe, sitl: Path, instances: list[int], work: Path, spe
         px4.wait_for(ARMABLE, timeout_s=180)
         collect = work / "collect.mcap"
         done = cli(["collect", "--connect", px4.url, "--inner", "autopilot", "--duration-s", collect_s,
-                    "--seed", af.seed, "-o", collect, "--quiet"])
+                    "--seed", af.seed, "--link-loss-s", link_loss_s, "-o", collect, "--quiet"])
         res["collect"] = judge(collect) if collect.is_file() else {}
         if done.returncode != 0:
             res["collect"]["error"] = last_line(done.stderr)
@@ -179,7 +181,7 @@ def airframe_run(af: Airframe, sitl: Path, instances: list[int], work: Path, spe
             inner = [] if who == "autopilot" else ["--inner", "autopilot"]
             log = work / f"fly_{who}.mcap"
             done = cli(["fly", "--connect", px4.url, *inner, *flags, "--trajectory", "spiral", "--duration-s", fly_s,
-                        "-o", log, "--quiet"])
+                        "--link-loss-s", link_loss_s, "-o", log, "--quiet"])
             res["fly"][who] = judge(log) if log.is_file() else {}
             if done.returncode != 0:
                 res["fly"][who]["error"] = last_line(done.stderr)
@@ -223,7 +225,7 @@ def table(results: list[dict[str, Any]]) -> str:
             train = f"ok r {tr.get('radius', '?')[:22]}" if tr.get("radius") else "ok"
             train = f"ok K_n {','.join(f'{g:.1f}' for g in kn[:2])}" if kn else train
         else:
-            train = "REFUSED" if tr else ("collect: " + r.get("collect", {}).get("error", "?"))[:28]
+            train = "REFUSED" if tr else (r.get("error") or "collect: " + r.get("collect", {}).get("error", "?"))[:28]
         lines.append(
             f"{r['airframe']:17s} {train:28s} "
             f"{'/'.join(cell(r, w, 'rms_m', '.3f') for w in FLIGHTS):20s} "
@@ -238,8 +240,9 @@ def table(results: list[dict[str, Any]]) -> str:
 
 def run(only: tuple[str, ...] | None = None, jobs: int = 1, speed: float | None = 1.0, collect_s: float = 60.0,
         fly_s: float = 30.0, instance: int = 1, sitl_dir: str | Path = SITL_DIR, work_dir: str | Path | None = None,
-        say=lambda text: None) -> list[dict[str, Any]]:
-    """The sweep (or the airframes named in ``only``), ``jobs`` PX4s at a time on instances ``instance`` + k."""
+        say=lambda text: None, on_result=lambda result: None) -> list[dict[str, Any]]:
+    """The sweep (or the airframes named in ``only``), ``jobs`` PX4s at a time on instances ``instance`` + k;
+    ``on_result`` gets each airframe's result as it is done."""
     by_name = {af.name: af for af in SWEEP}
     unknown = set(only or ()) - set(by_name)
     if unknown:
@@ -256,11 +259,13 @@ def run(only: tuple[str, ...] | None = None, jobs: int = 1, speed: float | None 
             k = slots.get()
             try:  # this slot's instance, or if another PX4 holds it, the next one no other slot starts with
                 mine = [instance + k, instance + k + jobs]
-                return airframe_run(af, sitl, mine, work / af.name, speed, collect_s, fly_s, say)
+                res = airframe_run(af, sitl, mine, work / af.name, speed, collect_s, fly_s, say)
             except Exception as error:  # noqa: BLE001 - one airframe's failure is a row of the table
-                return {"airframe": af.name, "params": af.params, "error": f"{type(error).__name__}: {error}"}
+                res = {"airframe": af.name, "params": af.params, "error": f"{type(error).__name__}: {error}"}
             finally:
                 slots.put(k)
+            on_result(res)
+            return res
 
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             return list(pool.map(one, chosen))
@@ -287,17 +292,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"px4_envelope: error: no PX4 SITL at {a.px4_sitl} (set --px4-sitl or DDPI_PX4_SITL)", file=sys.stderr)
         return 1
     only = tuple(a.only.split(",")) if a.only else None
+    done: list[dict[str, Any]] = []
+    command = " ".join(["python tools/px4_envelope.py", *(argv if argv is not None else sys.argv[1:])])
+
+    lock = threading.Lock()
+
+    def save(result: dict[str, Any]) -> None:  # after every airframe: a sweep cut short keeps what it flew
+        with lock:
+            _save(result)
+
+    def _save(result: dict[str, Any]) -> None:
+        done.append(result)
+        print(table([result]).split("\n", 1)[1], file=sys.stderr, flush=True)
+        if a.output:
+            Path(a.output).write_text(json.dumps({"command": command, "speed": a.speed, "collect_s": a.collect_s,
+                                                  "fly_s": a.fly_s, "airframes": done}, indent=1, default=str))
     try:
         results = run(only, a.jobs, a.speed, a.collect_s, a.fly_s, a.instance, a.px4_sitl, a.work_dir,
-                      say=lambda text: print(text, file=sys.stderr, flush=True))
+                      say=lambda text: print(text, file=sys.stderr, flush=True), on_result=save)
     except ValueError as error:
         print(f"px4_envelope: error: {error}", file=sys.stderr)
         return 1
     print(table(results))
-    if a.output:
-        Path(a.output).write_text(json.dumps({"command": " ".join(["python tools/px4_envelope.py", *(argv or sys.argv[1:])]),
-                                              "speed": a.speed, "collect_s": a.collect_s, "fly_s": a.fly_s,
-                                              "airframes": results}, indent=1, default=str))
     return 0
 
 

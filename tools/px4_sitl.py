@@ -29,6 +29,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SITL_DIR = Path(os.environ.get("DDPI_PX4_SITL") or ROOT.parent / "shared" / "px4-sitl")
 #: console lines of PX4 v1.14: the instance is ours, the instance is taken, arming will be accepted
 STARTED, IN_USE, ARMABLE = "px4 starting.", "PX4 server already running", "Ready for takeoff!"
+#: collect / fly ``--link-loss-s`` (wall s) against a SITL PX4: lockstep PX4 on a loaded machine runs below real
+#: time (0.4-0.8x measured on the shared 2-core machine) and its 1 Hz heartbeat then comes 2.3-2.8 s apart, so the
+#: default 1.5 s stops the flight with LINK_LOST. Only the watchdog changes; the flight keeps its defaults.
+LINK_LOSS_S = 5.0
 RUN_BANNER = re.compile(r"pid=(\d+) workdir=(\S+)")
 
 

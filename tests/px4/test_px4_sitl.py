@@ -16,7 +16,7 @@ import pytest
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.report.metrics import flight_metrics
 from px4_tier import SPEED, worker_instances
-from tools.px4_sitl import ARMABLE, px4_process
+from tools.px4_sitl import ARMABLE, LINK_LOSS_S, px4_process
 
 pytestmark = pytest.mark.timeout(900)
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,6 +34,11 @@ def ddpi_mav(*args: str | Path, timeout_s: float = 600.0) -> subprocess.Complete
                           text=True, timeout=timeout_s)
 
 
+def flight(command: str, px4, *flags: str | Path | float) -> subprocess.CompletedProcess:
+    """``collect`` or ``fly`` against ``px4`` with its flags, quiet, with the SITL watchdog (LINK_LOSS_S)."""
+    return ddpi_mav(command, "--connect", px4.url, *flags, "--link-loss-s", LINK_LOSS_S, "--quiet")
+
+
 def last_line(text: str) -> str:
     lines = text.strip().splitlines()
     return lines[-1] if lines else ""
@@ -48,7 +53,7 @@ def test_arm_before_px4_is_ready_is_a_one_line_arm_rejected(px4_sitl, tmp_path):
     the race is lost as often as won, PX4 passing its pre-arm checks ~1 s after its MAVLink link comes up."""
     log = tmp_path / "early.mcap"
     with px4_process(px4_sitl, worker_instances(), tmp_path, speed=SPEED, params=GPS_HEALTH_WAIT) as px4:
-        done = ddpi_mav("collect", "--connect", px4.url, "--inner", "autopilot", "-o", log, "--quiet")
+        done = flight("collect", px4, "--inner", "autopilot", "-o", log)
         ready_before = ARMABLE in px4.console()
     out, err = done.stdout, done.stderr
     assert not ready_before, f"PX4 passed its pre-arm checks before the ARM was refused: {err}"
@@ -62,8 +67,7 @@ def test_arm_before_px4_is_ready_is_a_one_line_arm_rejected(px4_sitl, tmp_path):
 def test_offboard_on_the_torque_path_is_refused_and_the_vehicle_disarmed(px4, tmp_path):
     px4.wait_for(ARMABLE, timeout_s=60)
     log = tmp_path / "torque.mcap"
-    done = ddpi_mav("fly", "--connect", px4.url, "--inner", "torque", "--policy", "pd", "--duration-s", "5",
-                    "-o", log, "--quiet")
+    done = flight("fly", px4, "--inner", "torque", "--policy", "pd", "--duration-s", 5, "-o", log)
     assert done.returncode == 1, done.stderr
     assert last_line(done.stderr).startswith("ddpi-mav fly: error: flight stopped early: OFFBOARD_REJECTED: ")
     assert "Traceback" not in done.stderr
@@ -82,15 +86,14 @@ def pipeline(px4, tmp_path_factory):
     work = tmp_path_factory.mktemp("px4_pipeline")
     px4.wait_for(ARMABLE, timeout_s=60)
     out = {"collect": work / "collect.mcap", "laws": work / "laws.json"}
-    out["collect_run"] = ddpi_mav("collect", "--connect", px4.url, "--inner", "autopilot", "--duration-s", COLLECT_S,
-                                  "-o", out["collect"], "--quiet")
+    out["collect_run"] = flight("collect", px4, "--inner", "autopilot", "--duration-s", COLLECT_S, "-o", out["collect"])
     out["train_run"] = ddpi_mav("train", out["collect"], "-o", out["laws"], "--loop", "position")
     for name, flags in (("learned", ["--laws", out["laws"]]), ("pd", ["--policy", "pd"])):
         out[name] = work / f"{name}.mcap"
         if name == "learned" and out["train_run"].returncode != 0:
             continue
-        out[f"{name}_run"] = ddpi_mav("fly", "--connect", px4.url, "--inner", "autopilot", *flags, "--trajectory",
-                                      "spiral", "--duration-s", FLY_S, "-o", out[name], "--quiet")
+        out[f"{name}_run"] = flight("fly", px4, "--inner", "autopilot", *flags, "--trajectory", "spiral",
+                                    "--duration-s", FLY_S, "-o", out[name])
     return out
 
 
