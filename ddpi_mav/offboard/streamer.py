@@ -103,17 +103,27 @@ class Streamer:
             if stop is not None:
                 return stop
             try:
-                state = await self._state_at(schedule.due_s - schedule.tolerance_s)
+                state = await self._state_at(self._wait_after(schedule))
             except TelemetryTimeout:
                 state = self._newer_state()  # late or off-grid telemetry (lockstep): use what is new
                 if state is None:
                     await self._resend()
                     continue
+            if state.t_boot_s <= self._t_last:  # never the previous tick's state again (seen on PX4 SITL)
+                await asyncio.sleep(0.001)
+                continue
             self.stats.overruns += schedule.consume(state.t_boot_s)
             stop = self._advance_phase(state.t_boot_s)
             if stop is not None:
                 return stop
             await self._tick(state)
+
+    def _wait_after(self, schedule: TickSchedule) -> float:
+        """The vehicle time both samples of the next state must be later than: the tick's due time less the
+        tolerance, and never before the previous tick's state (a log with a repeated state time is refused by
+        ``train``: 3 of 5 collects on PX4 SITL on a loaded machine had one)."""
+        after = schedule.due_s - schedule.tolerance_s
+        return after if math.isnan(self._t_last) else max(after, self._t_last)
 
     async def _state_at(self, after_s: float) -> VehicleState:
         """The state once ATTITUDE and LOCAL_POSITION_NED stamped after ``after_s`` are in."""
