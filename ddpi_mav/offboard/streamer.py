@@ -110,6 +110,7 @@ class Streamer:
                     await self._resend()
                     continue
             if state.t_boot_s <= self._t_last:  # never the previous tick's state again (seen on PX4 SITL)
+                await self._resend()  # proof of life, and the step a lockstep vehicle needs
                 await asyncio.sleep(0.001)
                 continue
             self.stats.overruns += schedule.consume(state.t_boot_s)
