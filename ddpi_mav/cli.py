@@ -16,14 +16,15 @@ from collections.abc import Sequence
 
 from ddpi_mav import __version__
 from ddpi_mav.errors import DdpiError
+from sitl_stub.cli_help import make_parser
 
 #: subcommand name -> (module, one-line help shown by ``ddpi-mav --help``)
 COMMANDS: dict[str, tuple[str, str]] = {
     "record": ("ddpi_mav.commands.record", "record telemetry from a vehicle into an MCAP log"),
-    "inspect": ("ddpi_mav.commands.inspect", "summarise an MCAP flight log"),
+    "inspect": ("ddpi_mav.commands.inspect", "summarise a flight log (MCAP or PX4 ULog)"),
     "collect": ("ddpi_mav.commands.collect", "fly the behaviour policy with exploration and log it"),
     "train": ("ddpi_mav.commands.train", "learn position/attitude laws from flight logs"),
-    "fly": ("ddpi_mav.commands.fly", "fly learned laws (or the PD baseline) offboard"),
+    "fly": ("ddpi_mav.commands.fly", "fly learned laws, the PD baseline or the autopilot's controller"),
     "report": ("ddpi_mav.commands.report", "figures and metrics from a flight log"),
     "example": ("ddpi_mav.commands.example", "reproduce the seed paper's linear / nonlinear examples"),
     "demo": ("ddpi_mav.commands.demo", "collect -> train -> fly -> report on the embedded stub"),
@@ -31,22 +32,19 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def _top_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="ddpi-mav",
-        description="Data-driven policy iteration for PX4-style quadrotors over MAVLink.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="commands:\n" + "\n".join(f"  {n:<9} {h}" for n, (_, h) in COMMANDS.items()),
-    )
+    parser = make_parser("ddpi-mav", "Data-driven policy iteration for PX4-style quadrotors over MAVLink.",
+                         epilog="commands (ddpi-mav COMMAND --help for its flags):\n"
+                         + "\n".join(f"  {n:<9} {h}" for n, (_, h) in COMMANDS.items()))
     parser.add_argument("--version", action="version", version=f"ddpi-mav {__version__}")
     parser.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
-    parser.add_argument("command", choices=list(COMMANDS), metavar="COMMAND", help="see below")
+    parser.add_argument("command", choices=list(COMMANDS), metavar="COMMAND", help="one of the commands below")
     return parser
 
 
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
     """The argument parser of one subcommand and its handler module."""
     module = importlib.import_module(COMMANDS[name][0])
-    parser = argparse.ArgumentParser(prog=f"ddpi-mav {name}", description=module.HELP)
+    parser = make_parser(f"ddpi-mav {name}", module.HELP)
     parser.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
     module.add_arguments(parser)
     return parser, module
