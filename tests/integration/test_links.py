@@ -11,6 +11,7 @@ import asyncio
 import socket
 import time
 
+import numpy as np
 import pytest
 
 from ddpi_mav.flightlog import read_flight_log
@@ -60,18 +61,29 @@ def flights(tmp_path_factory):
     return logs
 
 
+def _engaged_setpoints(log) -> np.ndarray:
+    """Vehicle times (s) of the set-points sent once OFFBOARD was engaged (climb and track): paced on
+    the vehicle clock alone. The prestream and engage phases before them last as long as the arm and
+    mode handshake takes in wall time, so their set-point count varies from run to run."""
+    events = log.topic("/ddpi/event")
+    t0 = next(t for t, e in zip(events["t_boot_s"], events["event"]) if e in ("climb", "track"))
+    t = np.asarray(log.topic("/ddpi/setpoint")["t_boot_s"], dtype=float)
+    return t[t >= t0] - t0
+
+
 def test_same_topics_and_setpoint_count_over_udp_tcp_and_serial(flights):
-    """Every tick of the 100 Hz vehicle-clock grid is either sent or counted as an overrun (a tick
-    skipped because the state came more than ``fallback_wall_s`` = 20 ms of wall time late: a
-    loaded host, not the transport), so set-points + overruns is the same on every link."""
+    """Every tick of the 100 Hz vehicle-clock grid after OFFBOARD is either sent or counted as an
+    overrun (a tick skipped because the state came more than ``fallback_wall_s`` = 20 ms of wall time
+    late: a loaded host, not the transport), so set-points + overruns there is the same on every link."""
     timing = {name: log.topic("/ddpi/event")["timing"][-1] for name, log in flights.items()}
     counts = {name: len(log.topic("/ddpi/setpoint")) for name, log in flights.items()}
-    print(f"\nset-points per transport: {counts}, overruns {({n: t['overruns'] for n, t in timing.items()})}")
+    engaged = {name: _engaged_setpoints(log) for name, log in flights.items()}
+    print(f"\nset-points per transport: {counts}, after OFFBOARD {({n: len(t) for n, t in engaged.items()})}, "
+          f"overruns {({n: t['overruns'] for n, t in timing.items()})}")
     assert all(counts[n] == timing[n]["setpoints"] for n in counts)
-    assert len({counts[n] + timing[n]["overruns"] for n in counts}) == 1 and counts["udp"] > 90 * DURATION_S
+    assert len({len(engaged[n]) + timing[n]["overruns"] for n in counts}) == 1 and len(engaged["udp"]) > 90 * DURATION_S
     assert all(timing[n]["overruns"] <= 0.01 * counts[n] for n in counts)
-    spans = {name: (log.topic("/ddpi/setpoint")["t_boot_s"][0], log.topic("/ddpi/setpoint")["t_boot_s"][-1])
-             for name, log in flights.items()}
+    spans = {name: round(float(t[-1]), 6) for name, t in engaged.items()}
     assert len(set(spans.values())) == 1, spans
     topics = {name: set(log.topics) for name, log in flights.items()}
     assert topics["tcp"] == topics["udp"] == topics["serial"]
