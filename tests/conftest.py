@@ -6,7 +6,12 @@ the fixture below and are skipped, with the reason, where it is absent.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+# one BLAS thread per process: the suite runs two pytest-xdist workers (and their CLI subprocesses) on two
+# cores, where OpenBLAS's default of a thread per core oversubscribes them (fits 5-20x slower under load)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import pytest
 
