@@ -43,5 +43,9 @@ class CommandError(DdpiError, RuntimeError):
     """The autopilot rejected a command or did not acknowledge it."""
 
 
+class TemporarilyRejectedError(CommandError):
+    """The autopilot answered TEMPORARILY_REJECTED (PX4: e.g. arming before its pre-arm checks pass): retry later."""
+
+
 class FlightError(DdpiError, RuntimeError):
     """A flight could not start or had to stop for a reason the user must see."""

@@ -20,6 +20,7 @@ from sitl_stub.modes import (ACCEPTED, LANDED_IN_AIR, LANDED_ON_GROUND, LANDED_T
 from sitl_stub.navigator import Navigator, RtlPhase
 from sitl_stub.onboard_control import (Actuation, actuator_actuation, attitude_actuation, position_actuation,
                                        stub_controllers)
+from sitl_stub.preflight import FAIL_TEXT, Preflight
 from sitl_stub.px4params import ParamTable
 from sitl_stub.setpoints import ActuatorTarget, Applied, AttitudeTarget, PositionTarget, Target, normalise_target
 
@@ -48,9 +49,13 @@ class Autopilot:
     """Modes, arming, offboard proof of life and failsafe, and the onboard controllers."""
 
     def __init__(self, params: ParamTable, gravity_m_s2: float, dt_s: float,
-                 controllers: Callable[[ParamTable, float, float], tuple[Any, Any]] | None = None) -> None:
+                 controllers: Callable[[ParamTable, float, float], tuple[Any, Any]] | None = None,
+                 preflight: Preflight | None = None) -> None:
         """``dt_s`` is the controllers' period; ``controllers(params, g, dt_s) -> (attitude, position)`` builds
-        them (default: the stub's own ``control`` classes; the px4 profile passes PX4's)."""
+        them (default: the stub's own ``control`` classes; the px4 profile passes PX4's); ``preflight``: the
+        pre-arm delay and the battery."""
+        self.preflight = preflight or Preflight()
+        self._t_s = 0.0
         self._make = controllers or stub_controllers
         self.params = params
         self.gravity_m_s2 = gravity_m_s2
@@ -76,6 +81,11 @@ class Autopilot:
     def system_status(self) -> int:
         """MAV_STATE: STANDBY (3) disarmed, ACTIVE (4) armed, CRITICAL (5) armed in failsafe."""
         return (5 if self.failsafe else 4) if self.armed else 3
+
+    @property
+    def prearm_ok(self) -> bool:
+        """PX4's SYS_STATUS PREARM_CHECK health: the pre-arm checks pass now."""
+        return self.preflight.ready(self._t_s)
 
     @property
     def base_mode(self) -> int:
@@ -114,6 +124,9 @@ class Autopilot:
         if self.armed:
             return ACCEPTED
         reason = None
+        if not self.preflight.ready(t) and not force:
+            self._text(SEVERITY_CRITICAL, FAIL_TEXT)
+            return TEMPORARILY_REJECTED
         if not self._landed:
             reason = "vehicle in air"
         elif self.mode in (Mode.LAND, Mode.RTL):
@@ -211,7 +224,8 @@ class Autopilot:
     # --- per step -----------------------------------------------------------------------------
     def update(self, x: State, landed: bool, t: float) -> Actuation:
         """Run timers, failsafes and controllers for the step starting at ``t``."""
-        self._x, self._landed = x, landed
+        self._x, self._landed, self._t_s = x, landed, t
+        self.preflight.advance(t, self.armed)
         self._refresh_params()
         self._timers(x, landed, t)
         if not self.armed:

@@ -162,7 +162,9 @@ class Engine:
         return self._obs
 
     def status(self) -> Status:
-        return Status(self.autopilot.landed_state(self.plant.landed), self._act.thrust, self.unix_time_s)
+        ap = self.autopilot
+        return Status(ap.landed_state(self.plant.landed), self._act.thrust, self.unix_time_s, ap.prearm_ok,
+                      ap.preflight.remaining_pct, ap.preflight.voltage_mv)
 
     def build(self, msg_id: int):
         """A message of ``msg_id`` for the current time, or None if the stub cannot produce it."""

@@ -30,7 +30,7 @@ PROFILE_PLANTS: dict[str, dict[str, Any]] = {
     # 2 x SIH_L_ROLL x SIH_T_MAX, yaw 2 x SIH_Q_MAX, SIH_T_TAU, SIH_KDV, SIH_KDW
     "px4": {"mass_kg": 1.0, "inertia_kgm2": (0.025, 0.025, 0.030), "arm_length_m": 0.2, "max_thrust_n": 20.0,
             "max_torque_nm": (2.0, 2.0, 0.2), "motor_tau_s": 0.05, "drag_linear_n_s_m": 1.0,
-            "drag_angular_nm_s_rad": 0.025},
+            "drag_angular_nm_s_rad": 0.025, "prearm_delay_s": 5.0},
 }
 
 
@@ -71,6 +71,8 @@ class VehicleParams:
     noise_rate_rad_s: float = 0.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gravity_m_s2: float = GRAVITY_M_S2
+    prearm_delay_s: float = 0.5  # autopilot: not ready to arm for this long after boot (s); negative = never
+    battery_drain_pct_per_min: float = 0.0  # autopilot: battery drain while armed, % per minute
     estimate_errors: float = 1.0  # px4 profile: scale of the EKF2-like estimate errors and IMU noise (0 = exact estimates)
     profile: str = "ideal"  # vehicle and autopilot model: "ideal" (the seed's) or "px4" (PX4 v1.14 + SIH)
 
@@ -86,7 +88,8 @@ class VehicleParams:
         if min(self.inertia_kgm2) <= 0 or min(self.max_torque_nm) <= 0:
             raise ConfigError(f"inertia and max torque must be > 0, got {self.inertia_kgm2}, {self.max_torque_nm}")
         non_negative = ("arm_length_m", "motor_tau_s", "drag_linear_n_s_m", "drag_angular_nm_s_rad", "payload_kg",
-                        "noise_pos_m", "noise_vel_m_s", "noise_att_rad", "noise_rate_rad_s", "estimate_errors")
+                        "noise_pos_m", "noise_vel_m_s", "noise_att_rad", "noise_rate_rad_s", "estimate_errors",
+                        "battery_drain_pct_per_min")
         for name in non_negative:
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
@@ -165,6 +168,10 @@ _FLAGS = (
     ("--noise-rate-rad-s", "noise_rate_rad_s", "body-rate noise sigma, rad/s"),
     ("--wind-ned-m-s", "wind_ned_m_s", "wind N,E,D, m/s (acts through the linear drag)"),
     ("--gravity-m-s2", "gravity_m_s2", "gravity, m/s^2"),
+    ("--prearm-delay-s", "prearm_delay_s", "simulated seconds after boot until the pre-arm checks pass (SYS_STATUS "
+     "PREARM_CHECK health; ARM is TEMPORARILY_REJECTED with a 'Preflight Fail' STATUSTEXT before); negative = never"),
+    ("--battery-drain-pct-per-min", "battery_drain_pct_per_min", "battery drain while armed, %% of the charge per "
+     "simulated minute (BATTERY_STATUS and SYS_STATUS; the voltage falls with it)"),
     ("--estimate-errors", "estimate_errors", "--profile px4: scale factor of the estimator's errors (attitude and "
      "velocity biases, position wander) and IMU noise; 0 = the estimate is the true state"),
 )

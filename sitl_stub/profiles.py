@@ -15,6 +15,7 @@ from typing import Any, Mapping
 
 from sitl_stub.allocation import SIHSIM_QUADX, Allocator
 from sitl_stub.autopilot import Autopilot
+from sitl_stub.preflight import Preflight
 from sitl_stub.dynamics import Quadrotor
 from sitl_stub.estimate import ErrorModel, Px4Estimator
 from sitl_stub.params import VehicleParams
@@ -81,17 +82,23 @@ class Parts:
     periodic_attitude_target: bool  # ATTITUDE_TARGET reports the set-point in force, never echoes
 
 
+def preflight_of(vehicle: VehicleParams) -> Preflight:
+    """The pre-arm delay and battery drain of ``vehicle``."""
+    return Preflight(vehicle.prearm_delay_s, vehicle.battery_drain_pct_per_min)
+
+
 def build(vehicle: VehicleParams, seed: int, dt_s: float, physics_rate_hz: float,
           overrides: Mapping[str, float] | None) -> Parts:
     """The parts of ``vehicle.profile``."""
     g = vehicle.gravity_m_s2
     if vehicle.profile != "px4":
         params = ParamTable(default_params(vehicle, physics_rate_hz), overrides)
-        return Parts(params, Quadrotor(vehicle, dt_s), Autopilot(params, g, dt_s), Sensors(vehicle, seed),
+        return Parts(params, Quadrotor(vehicle, dt_s), Autopilot(params, g, dt_s, preflight=preflight_of(vehicle)),
+                     Sensors(vehicle, seed),
                      1, False, {}, False)
     params = ParamTable(px4_params(vehicle, physics_rate_hz), overrides)
     ticks = int(round(PX4_TICK_S / dt_s))
     plant = SihQuadrotor(vehicle, dt_s, Allocator().motors, delay_steps=ticks)
-    autopilot = Autopilot(params, g, PX4_TICK_S, controllers=make_controllers)
+    autopilot = Autopilot(params, g, PX4_TICK_S, controllers=make_controllers, preflight=preflight_of(vehicle))
     estimator = Px4Estimator(seed, PX4_TICK_S, ErrorModel(scale=vehicle.estimate_errors))
     return Parts(params, plant, autopilot, estimator, ticks, True, PX4_MIN_INTERVAL_S, True)

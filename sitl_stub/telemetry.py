@@ -87,6 +87,9 @@ class Status:
     landed_state: int
     thrust: float
     unix_time_s: float
+    prearm_ok: bool = True
+    battery_pct: int = 100
+    battery_mv: int = BATTERY_MV
 
 
 def ms(t_s: float) -> int:
@@ -134,8 +137,9 @@ def _vfr_hud(mav, o: Observation, h: Home, s: Status):
                               h.alt_m - o.p_ned_m[2], -o.v_ned_m_s[2])
 
 
-def _sys_status(mav, _o: Observation, _h: Home, _s: Status):
-    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 200, BATTERY_MV, -1, 100, 0, 0, 0, 0, 0, 0)
+def _sys_status(mav, _o: Observation, _h: Home, s: Status):
+    health = SENSORS if s.prearm_ok else SENSORS & ~mavlink2.MAV_SYS_STATUS_PREARM_CHECK
+    return mav.sys_status_encode(SENSORS, SENSORS, health, 200, s.battery_mv, -1, s.battery_pct, 0, 0, 0, 0, 0, 0)
 
 
 def _extended_sys_state(mav, _o: Observation, _h: Home, s: Status):
@@ -147,10 +151,10 @@ def _home_position(mav, o: Observation, h: Home, _s: Status):
     return mav.home_position_encode(lat, lon, alt, 0.0, 0.0, 0.0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, us(o.t_s))
 
 
-def _battery_status(mav, _o: Observation, _h: Home, _s: Status):
-    cells = [BATTERY_MV] + [65535] * 9
+def _battery_status(mav, _o: Observation, _h: Home, s: Status):
+    cells = [s.battery_mv] + [65535] * 9
     return mav.battery_status_encode(0, mavlink2.MAV_BATTERY_FUNCTION_ALL, mavlink2.MAV_BATTERY_TYPE_LIPO,
-                                     32767, cells, -1, -1, -1, 100)
+                                     32767, cells, -1, -1, -1, s.battery_pct)
 
 
 def _system_time(mav, o: Observation, _h: Home, s: Status):

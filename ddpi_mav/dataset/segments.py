@@ -80,7 +80,7 @@ def _offboard_intervals(log: FlightLog, t_att: FloatArray) -> list[tuple[float, 
         later = t_hb[(t_hb > b) & ~modes]
         next_other = float(later.min()) if later.size else np.inf
         for t_stop, reason in stops:  # the streamer stopped it: OFFBOARD lasted until its stop request
-            if b < t_stop <= next_other and reason != "OFFBOARD_LEFT":
+            if b < t_stop <= next_other and reason not in ("OFFBOARD_LEFT", "PILOT_TAKEOVER"):
                 b = t_stop
         out.append((a, b))
     return out

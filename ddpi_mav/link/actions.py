@@ -12,12 +12,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from ddpi_mav.errors import CommandError, LinkError
+from ddpi_mav.errors import CommandError, LinkError, TemporarilyRejectedError
 from ddpi_mav.link.codec import dialect, message_id
 from ddpi_mav.link.command import result_name
 from ddpi_mav.link.px4_modes import canonical_mode_name, main_sub_of
 
 ACCEPTED = dialect.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = dialect.MAV_RESULT_TEMPORARILY_REJECTED
 FORCE_MAGIC = 21196.0  # PX4: COMPONENT_ARM_DISARM p2 that skips the checks
 
 
@@ -47,7 +48,8 @@ class VehicleActions:
         result = await self.command_long(command, *params)
         if result != ACCEPTED:
             extra = f" ({self.last_statustext})" if self.last_statustext else ""
-            raise CommandError(f"{what} rejected by the vehicle: {result_name(result)}{extra}")
+            error = TemporarilyRejectedError if result == TEMPORARILY_REJECTED else CommandError
+            raise error(f"{what} rejected by the vehicle: {result_name(result)}{extra}")
 
     async def arm(self, force: bool = False, confirm_timeout_s: float = 3.0) -> None:
         """Arm (``force`` skips pre-arm checks: p2 = 21196); waits for the heartbeat to show it."""

@@ -44,7 +44,7 @@ from mavsdk.plugins.offboard import (AccelerationNed, ActuatorControl, ActuatorC
                                      PositionNedYaw, VelocityNedYaw)
 
 from ddpi_mav import frames
-from ddpi_mav.errors import CommandError, NoHeartbeatError
+from ddpi_mav.errors import CommandError, NoHeartbeatError, TemporarilyRejectedError
 from ddpi_mav.link.codec import MavlinkCodec
 from ddpi_mav.offboard.commander import setpoint_controls
 from ddpi_mav.samples import SetpointSample
@@ -155,8 +155,9 @@ class MavsdkCommander:
     async def arm(self) -> None:
         try:
             await self._action.arm()
-        except ActionError as error:
-            raise CommandError(f"MAVSDK arm failed: {error.result.name}") from error
+        except ActionError as error:  # MAVSDK reports MAV_RESULT_TEMPORARILY_REJECTED as COMMAND_DENIED
+            kind = TemporarilyRejectedError if error.result.name == "COMMAND_DENIED" else CommandError
+            raise kind(f"MAVSDK arm failed: {error.result.name}") from error
 
     async def start_offboard(self) -> None:
         try:

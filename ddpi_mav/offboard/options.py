@@ -17,7 +17,7 @@ from ddpi_mav.commands.connect_flags import add_connect_arguments, connection_ur
 from ddpi_mav.errors import FlightError
 from ddpi_mav.offboard.control import INNER_MODES
 from ddpi_mav.offboard.flight import COMMANDERS, fly
-from ddpi_mav.offboard.safety import Geofence, Limits, StopReason, Watchdog
+from ddpi_mav.offboard.safety import BatteryLimits, Geofence, Limits, StopReason, Watchdog
 from ddpi_mav.offboard.plan import FlightResult, Progress, StreamConfig
 from ddpi_mav.offboard.timing import format_summary
 from ddpi_mav.quad.behaviour import AttitudePD, BehaviourPolicy, Exploration, Policy, PositionPD
@@ -61,6 +61,13 @@ def unit_interval(text: str) -> float:
     value = _number(text)
     if not 0.0 < value < 1.0:
         raise argparse.ArgumentTypeError(f"must be in (0, 1), got {text}")
+    return value
+
+
+def battery_pct(text: str) -> float:
+    value = _number(text)
+    if not 0.0 <= value < 100.0:
+        raise argparse.ArgumentTypeError(f"battery threshold must be in [0, 100) %, got {text}")
     return value
 
 
@@ -134,6 +141,13 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
                    help="margin of the default geofence around the planned path, m")
     s.add_argument("--link-loss-s", type=positive, default=1.5, metavar="S",
                    help="no heartbeat for this long stops the flight (LINK_LOST), s")
+    s.add_argument("--ready-timeout-s", type=positive, default=60.0, metavar="S",
+                   help="wait up to this long (wall seconds) for the vehicle to report ready to arm (PX4's pre-arm "
+                   "checks), then stop with NOT_READY (default: 60)")
+    s.add_argument("--min-battery-pct", type=battery_pct, default=15.0, metavar="PCT",
+                   help="stop with LOW_BATTERY below this remaining charge, %% (0 = off; default: 15)")
+    s.add_argument("--min-battery-v", type=non_negative, default=0.0, metavar="V",
+                   help="stop with LOW_BATTERY below this pack voltage, V (0 = off, the default)")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -173,7 +187,8 @@ def config_from_args(args: argparse.Namespace) -> StreamConfig:
                         watchdog=Watchdog(link_loss_s=args.link_loss_s), takeoff=not args.no_takeoff,
                         climb_speed_m_s=args.climb_speed_m_s, origin_relative=args.start_ned_m is None,
                         stop_mode=args.stop_mode, telemetry_rates_hz=rates, geofence=fence,
-                        geofence_margin_m=args.geofence_margin_m)
+                        geofence_margin_m=args.geofence_margin_m, ready_timeout_wall_s=args.ready_timeout_s,
+                        battery=BatteryLimits(args.min_battery_pct, args.min_battery_v))
 
 
 def pd_policy_from_args(args: argparse.Namespace, hover_thrust: float) -> BehaviourPolicy:
@@ -185,7 +200,8 @@ def pd_policy_from_args(args: argparse.Namespace, hover_thrust: float) -> Behavi
 def print_progress(p: Progress) -> None:
     """One progress line on stderr: the phase, the vehicle time into it, the tracking error, the rate."""
     err = "" if math.isnan(p.error_m) else f"  error {p.error_m:6.3f} m (rms {p.rms_error_m:.3f})"
-    print(f"[{p.phase:>9}] t {p.elapsed_s:6.1f} s{err}  {p.rate_hz:6.1f} Hz", file=sys.stderr, flush=True)
+    wait = f"  {p.waiting}" if p.waiting else ""
+    print(f"[{p.phase:>9}] t {p.elapsed_s:6.1f} s{err}  {p.rate_hz:6.1f} Hz{wait}", file=sys.stderr, flush=True)
 
 
 def print_result(result: FlightResult, out: Any = sys.stdout) -> None:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ddpi_mav.errors import CommandError, FlightError
-from ddpi_mav.offboard.safety import Geofence, Limits, StopReason, Watchdog
+from ddpi_mav.offboard.safety import BatteryLimits, Geofence, Limits, StopReason, Watchdog
 from ddpi_mav.quad.reference import Reference, transition_to
 from ddpi_mav.samples import SetpointSample
 
@@ -79,6 +79,8 @@ class StreamConfig:
     geofence: Geofence | None = None  # None: the flight's path grown by geofence_margin_m
     geofence_margin_m: float = 5.0
     engage_timeout_wall_s: float = 10.0
+    ready_timeout_wall_s: float = 60.0  # wait this long for the vehicle to report ready to arm
+    battery: BatteryLimits = field(default_factory=BatteryLimits)
     stop_timeout_wall_s: float = 5.0
     first_state_timeout_wall_s: float = 5.0
     progress_period_wall_s: float = 1.0
@@ -95,6 +97,7 @@ class StreamConfig:
             "watchdog": self.watchdog.describe(), "prestream_s": self.prestream_s, "takeoff": self.takeoff,
             "climb_speed_m_s": self.climb_speed_m_s, "origin_relative": self.origin_relative,
             "stop_mode": self.stop_mode, "telemetry_rates_hz": dict(self.telemetry_rates_hz),
+            "ready_timeout_wall_s": self.ready_timeout_wall_s, "battery": self.battery.describe(),
         }
 
 
@@ -107,6 +110,7 @@ class Progress:
     error_m: float  # current position error (NaN before tracking)
     rms_error_m: float
     rate_hz: float  # set-points per vehicle second over the last report interval
+    waiting: str = ""  # what the engage phase waits for (ready to arm), "" when nothing
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,9 @@ class StopReason(enum.Enum):
     USER_ABORT = "stopped by the user"
     GEOFENCE = "the vehicle left the geofence box"
     ARM_REJECTED = "the autopilot refused to arm"
+    NOT_READY = "the vehicle did not report ready to arm (pre-arm checks) within the timeout"
+    LOW_BATTERY = "the battery fell below the threshold"
+    PILOT_TAKEOVER = "the pilot took over (RC mode switch to a manual mode)"
     ERROR = "an unexpected error in the companion (the vehicle was told to stop)"
 
 
@@ -122,11 +125,60 @@ class Watchdog:
                 "stale_vehicle_s": self.stale_vehicle_s, "max_latency_s": self.max_latency_s}
 
 
+#: PX4 modes only a pilot's RC switch selects (the companion never requests them)
+PILOT_MODES = frozenset({"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO", "RATTITUDE"})
+
+
 def check_mode(offboard_engaged: bool, mode: str | None, armed: bool | None) -> StopReason | None:
-    """OFFBOARD_LEFT once OFFBOARD was seen and the heartbeat shows another mode or disarmed."""
-    if offboard_engaged and (mode != "OFFBOARD" or armed is False):
-        return StopReason.OFFBOARD_LEFT
-    return None
+    """Once OFFBOARD was seen: PILOT_TAKEOVER for a pilot's mode (:data:`PILOT_MODES`) while armed,
+    OFFBOARD_LEFT for any other mode or disarmed."""
+    if not offboard_engaged or (mode == "OFFBOARD" and armed is not False):
+        return None
+    if mode in PILOT_MODES and armed is not False:
+        return StopReason.PILOT_TAKEOVER
+    return StopReason.OFFBOARD_LEFT
+
+
+@dataclass(frozen=True)
+class BatteryLimits:
+    """Stop below ``min_remaining_pct`` (%, 0 = off) or ``min_voltage_v`` (V, total pack; 0 = off)."""
+
+    min_remaining_pct: float = 15.0
+    min_voltage_v: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_remaining_pct < 100.0:
+            raise ConfigError(f"battery threshold must be in [0, 100) %, got {self.min_remaining_pct:g}")
+        if not (self.min_voltage_v >= 0.0 and math.isfinite(self.min_voltage_v)):
+            raise ConfigError(f"battery voltage threshold must be >= 0 V, got {self.min_voltage_v:g}")
+
+    def check(self, remaining_pct: float | None, voltage_v: float | None) -> str | None:
+        """The LOW_BATTERY detail, or None; an unknown value (None) is not checked."""
+        if remaining_pct is not None and remaining_pct < self.min_remaining_pct:
+            return f"battery {remaining_pct:.0f} % remaining, below {self.min_remaining_pct:g} %"
+        if voltage_v is not None and voltage_v < self.min_voltage_v:
+            return f"battery {voltage_v:.2f} V, below {self.min_voltage_v:g} V"
+        return None
+
+    def describe(self) -> dict:
+        return {"min_remaining_pct": self.min_remaining_pct, "min_voltage_v": self.min_voltage_v}
+
+
+def battery_reading(battery_status: object | None, sys_status: object | None) -> tuple[float | None, float | None]:
+    """(remaining %, pack voltage V) from BATTERY_STATUS (remaining) and SYS_STATUS; None where unknown.
+
+    MAVLink's "unknown": remaining -1, voltage_battery UINT16_MAX (mV). BATTERY_STATUS wins for the
+    remaining charge (PX4 fills SYS_STATUS from the same battery).
+    """
+    remaining = None
+    for msg in (battery_status, sys_status):
+        value = getattr(msg, "battery_remaining", -1) if msg is not None else -1
+        if value is not None and value >= 0:
+            remaining = float(value)
+            break
+    mv = getattr(sys_status, "voltage_battery", 0xFFFF) if sys_status is not None else 0xFFFF
+    voltage = None if mv in (0xFFFF, None) or mv <= 0 else mv / 1000.0
+    return remaining, voltage
 
 
 @dataclass(frozen=True)

@@ -30,10 +30,10 @@ async def bounded(command: Awaitable[Any], timeout_s: float, reason: StopReason)
 async def request_stop(commander: Any, stop_mode: str, mode_now: str, timeout_s: float, reason: StopReason) -> str:
     """Ask for ``stop_mode`` (HOLD/LAND) within ``timeout_s`` wall seconds.
 
-    After OFFBOARD_LEFT nothing is requested: a pilot or the autopilot's failsafe chose the new mode
-    ``mode_now``, and the companion must not take the vehicle back from them.
+    After OFFBOARD_LEFT or PILOT_TAKEOVER nothing is requested: a pilot or the autopilot's failsafe
+    chose the new mode ``mode_now``, and the companion must not take the vehicle back from them.
     """
-    if reason is StopReason.OFFBOARD_LEFT:
+    if reason in (StopReason.OFFBOARD_LEFT, StopReason.PILOT_TAKEOVER):
         return f"not requested: the vehicle is in {mode_now}, chosen by someone else"
     return await bounded(commander.stop(stop_mode), timeout_s, reason)
 

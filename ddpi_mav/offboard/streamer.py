@@ -26,11 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from ddpi_mav.errors import DdpiError, LinkError
+from ddpi_mav.errors import DdpiError, LinkError, TemporarilyRejectedError
 from ddpi_mav.link.vehicle import TelemetryTimeout
 from ddpi_mav.offboard.control import CascadeController, VehicleState, echo_values, setpoint_from
 from ddpi_mav.offboard.plan import FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time
-from ddpi_mav.offboard.safety import StopReason, check_mode
+from ddpi_mav.offboard.readiness import (ARM_RETRIES, ARM_RETRY_WALL_S, Readiness, not_ready_detail, preflight_text,
+                                         readiness, waiting_line)
+from ddpi_mav.offboard.safety import StopReason, battery_reading, check_mode
 from ddpi_mav.offboard.step_log import write_step
 from ddpi_mav.offboard.stopping import disarm_if_grounded, request_stop
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
@@ -62,6 +64,7 @@ class Streamer:
         self._errors: list[tuple[float, float]] = []
         self._progress_next = 0.0
         self._progress_index = 0
+        self.waiting = ""  # what the engage phase waits for (shown in the progress lines)
 
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> FlightResult:
@@ -141,8 +144,13 @@ class Streamer:
                             f"state {lag:.3f} s behind the vehicle clock, last set-point applied "
                             f"{self.latency.latest_s:.3f} s after its state")
         reason = check_mode(self.engaged, v.mode, v.armed)
+        if reason is StopReason.PILOT_TAKEOVER:
+            return reason, f"the vehicle switched to {v.mode} (a pilot's mode), still armed"
         if reason is not None:
             return reason, f"mode {v.mode or '?'}, armed {v.armed}"
+        low = self.config.battery.check(*battery_reading(self._message("BATTERY_STATUS"), self._message("SYS_STATUS")))
+        if low is not None:
+            return StopReason.LOW_BATTERY, low
         if self.engaged and not self.plan.geofence.contains(v.position.p_ned_m):
             p = ", ".join(f"{x:.2f}" for x in v.position.p_ned_m)
             return StopReason.GEOFENCE, f"position [{p}] m outside {self.plan.geofence.describe()}"
@@ -151,6 +159,10 @@ class Streamer:
             if failure is not None:
                 return failure
         return None
+
+    def _message(self, name: str) -> Any | None:
+        latest = self.vehicle.latest(name)
+        return latest[0] if latest is not None else None
 
     def _advance_phase(self, t_s: float) -> tuple[StopReason, str] | None:
         """Phase changes at vehicle time ``t_s``; DURATION_ELAPSED when tracking is over."""
@@ -173,12 +185,11 @@ class Streamer:
         self._event(phase, t_boot_s=t_s)
 
     async def _engage(self) -> tuple[StopReason, str] | None:
-        """Arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
+        """Wait until ready to arm, arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
         self._armed_before = self.vehicle.armed
-        try:
-            await self.commander.arm()
-        except DdpiError as error:
-            return StopReason.ARM_REJECTED, str(error)
+        failure = await self._wait_ready() or await self._arm()
+        if failure is not None:
+            return failure
         self.armed_here = not self._armed_before
         self._event("armed")
         try:
@@ -191,6 +202,48 @@ class Streamer:
                 return StopReason.OFFBOARD_REJECTED, f"OFFBOARD accepted but the vehicle stays in {self.vehicle.mode}"
             await asyncio.sleep(0.01)
         self._event("offboard")
+        return None
+
+    def _readiness(self) -> Readiness:
+        v = self.vehicle
+        return readiness(self._message("SYS_STATUS"), v.heartbeat.system_status if v.heartbeat else None, v.armed)
+
+    async def _wait_ready(self) -> tuple[StopReason, str] | None:
+        """Wait (``ready_timeout_wall_s``) for the vehicle to report ready to arm; NOT_READY after it."""
+        timeout_s, t0 = self.config.ready_timeout_wall_s, time.monotonic()
+        state = self._readiness()
+        if state.ready:
+            return None
+        self._event("waiting_ready", waiting_for=state.waiting_for)
+        while not state.ready:
+            waited_s = time.monotonic() - t0
+            if waited_s > timeout_s:
+                self.waiting = ""
+                return StopReason.NOT_READY, not_ready_detail(state.waiting_for, self.vehicle.last_statustext, timeout_s)
+            self.waiting = waiting_line(state.waiting_for, self.vehicle.last_statustext, waited_s, timeout_s)
+            await asyncio.sleep(0.05)
+            state = self._readiness()
+        self.waiting = ""
+        self._event("ready", waited_wall_s=round(time.monotonic() - t0, 3))
+        return None
+
+    async def _arm(self) -> tuple[StopReason, str] | None:
+        """Arm; an arm answered TEMPORARILY_REJECTED is retried ``ARM_RETRIES`` times, a second apart."""
+        for attempt in range(ARM_RETRIES + 1):
+            try:
+                await self.commander.arm()
+                self.waiting = ""
+                return None
+            except TemporarilyRejectedError as error:
+                said = preflight_text(self.vehicle.last_statustext)
+                detail = f"{error}" + (f" ({said})" if said and said not in str(error) else "")
+                if attempt == ARM_RETRIES:
+                    self.waiting = ""
+                    return StopReason.ARM_REJECTED, f"{detail}, {ARM_RETRIES} retries"
+                self.waiting = f"arming temporarily rejected, retry {attempt + 1} of {ARM_RETRIES}: {detail}"
+                await asyncio.sleep(ARM_RETRY_WALL_S)
+            except DdpiError as error:
+                return StopReason.ARM_REJECTED, str(error)
         return None
 
     # -- one step ----------------------------------------------------------------------------------
@@ -231,7 +284,7 @@ class Streamer:
         self.on_progress(Progress(
             self.phase, max(0.0, t_s - self._t_phase0), float(errors[-1]) if errors.size else math.nan,
             float(np.sqrt(np.mean(errors**2))) if errors.size else math.nan,
-            (len(window) - 1) / span if span > 0 else math.nan))
+            (len(window) - 1) / span if span > 0 else math.nan, self.waiting))
         self._progress_next, self._progress_index = now + self.config.progress_period_wall_s, len(self.stats) - 1
 
     async def _resend(self) -> None:

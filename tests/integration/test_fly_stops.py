@@ -1,5 +1,6 @@
-"""Stops that come from outside: the stub killed mid-flight (LINK_LOST) and a mode change by another
-client (OFFBOARD_LEFT). The stub runs as a subprocess and is killed by its pid."""
+"""Stops that come from outside: the stub killed mid-flight (LINK_LOST), a mode change by another
+client (OFFBOARD_LEFT, or PILOT_TAKEOVER for a pilot's mode), a draining battery (LOW_BATTERY) and a
+vehicle that never gets ready to arm (NOT_READY). The stub runs as a subprocess and is killed by its pid."""
 
 from __future__ import annotations
 
@@ -55,14 +56,16 @@ def test_stub_killed_mid_flight_is_link_lost_within_2_s_and_the_log_is_complete(
     assert len(log.topic("/ddpi/setpoint")) > 100
 
 
-def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
+@pytest.mark.parametrize("mode, main, sub, reason", [("POSCTL", 3, 0, StopReason.PILOT_TAKEOVER),
+                                                     ("HOLD", 4, 3, StopReason.OFFBOARD_LEFT)])
+def test_mode_changed_by_another_client_is_pilot_takeover_or_offboard_left(tmp_path, mode, main, sub, reason):
     port, out = free_udp_port(), tmp_path / "taken_over.mcap"
     with StubProcess(port, lockstep=True) as stub:
         gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{stub.port}", source_system=255, source_component=190,
                                          dialect="common")
 
-        def take_over():  # DO_SET_MODE POSCTL (custom main mode 3), as QGroundControl's mode switch does
-            gcs.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, 1 | 128, 3, 0, 0, 0, 0, 0)
+        def take_over():  # DO_SET_MODE as QGroundControl's mode switch (or an RC mode switch) does
+            gcs.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0, 1 | 128, main, sub, 0, 0, 0, 0)
 
         try:
             result, sent_ns = asyncio.run(fly_and_interfere(port, out, take_over))
@@ -73,16 +76,60 @@ def test_mode_changed_by_another_client_is_offboard_left(tmp_path):
         finally:
             gcs.close()
     assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
-    assert result.stop_reason is StopReason.OFFBOARD_LEFT, result.detail
-    assert "POSCTL" in result.detail
+    assert result.stop_reason is reason, result.detail
+    assert mode in result.detail
     delay_s = (result.t_stop_ns - sent_ns) / 1e9
-    print(f"\nOFFBOARD_LEFT {delay_s:.3f} s after DO_SET_MODE POSCTL from another client")
+    print(f"\n{reason.name} {delay_s:.3f} s after DO_SET_MODE {mode} from another client")
     assert 0 < delay_s < 1.5  # the next heartbeat shows it
     events = read_flight_log(out).topic("/ddpi/event")
-    assert events["stop_reason"][-1] == "OFFBOARD_LEFT"
+    assert events["stop_reason"][-1] == reason.name
     # the companion leaves the pilot's choice alone: no HOLD request after a takeover
     assert str(events["stop_result"][-1]).startswith("not requested"), events["stop_result"][-1]
-    assert heartbeat is not None and (heartbeat.custom_mode >> 16) & 0xFF == 3  # still POSCTL
+    assert heartbeat is not None and (heartbeat.custom_mode >> 16) & 0xFF == main  # still in that mode
+
+
+def test_a_draining_battery_is_low_battery_and_lands(tmp_path):
+    """4000 %/min: 100 % -> 15 % in 1.3 s of armed (simulated) time, during the climb."""
+    port, out = free_udp_port(), tmp_path / "battery.mcap"
+    config = StreamConfig(stop_mode="LAND")
+    with StubProcess(port, "--battery-drain-pct-per-min", "4000", lockstep=True):
+        result = asyncio.run(asyncio.wait_for(fly(
+            f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 30.0, str(out),
+            config=config, heartbeat_timeout_s=5.0), 40))
+    assert result.stop_reason is StopReason.LOW_BATTERY, result.detail
+    assert "below 15 %" in result.detail and result.engaged
+    events = read_flight_log(out).topic("/ddpi/event")
+    assert events["stop_reason"][-1] == "LOW_BATTERY" and events["stop_result"][-1] == "ok"
+
+
+def test_a_vehicle_never_ready_to_arm_is_not_ready_with_px4s_text(tmp_path):
+    port, out, progress = free_udp_port(), tmp_path / "not_ready.mcap", []
+    config = StreamConfig(ready_timeout_wall_s=1.5, progress_period_wall_s=0.2)
+    with StubProcess(port, "--prearm-delay-s", "-1", lockstep=True):
+        result = asyncio.run(asyncio.wait_for(fly(
+            f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 5.0, str(out),
+            config=config, heartbeat_timeout_s=5.0, progress=progress.append), 40))
+    assert result.stop_reason is StopReason.NOT_READY, result.detail
+    assert "not ready to arm after 1.5 s" in result.detail and "PREARM_CHECK" in result.detail
+    assert "\n" not in result.detail and not result.engaged
+    waiting = [p.waiting for p in progress if p.waiting]
+    assert waiting and all(w.startswith("waiting for the pre-arm checks") for w in waiting)
+    events = read_flight_log(out).topic("/ddpi/event")
+    names = list(events["event"])
+    assert "waiting_ready" in names and "armed" not in names and events["stop_reason"][-1] == "NOT_READY"
+
+
+def test_a_vehicle_ready_after_some_seconds_is_waited_for_and_flown(tmp_path):
+    port, out, progress = free_udp_port(), tmp_path / "late_ready.mcap", []
+    config = StreamConfig(progress_period_wall_s=0.05)
+    with StubProcess(port, "--prearm-delay-s", "3", lockstep=True):
+        result = asyncio.run(asyncio.wait_for(fly(
+            f"udpin://127.0.0.1:{port}", BehaviourPolicy(), Spiral(origin_ned_m=(0, 0, -1.0)), 1.0, str(out),
+            config=config, heartbeat_timeout_s=5.0, progress=progress.append), 40))
+    assert result.stop_reason is StopReason.DURATION_ELAPSED, result.detail
+    assert any(p.waiting for p in progress)
+    names = list(read_flight_log(out).topic("/ddpi/event")["event"])
+    assert names.index("waiting_ready") < names.index("ready") < names.index("armed")
 
 
 def test_telemetry_stopped_by_another_client_is_stale_state(tmp_path):
