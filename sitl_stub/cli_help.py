@@ -21,7 +21,8 @@ from typing import Any
 #: unit suffix of a flag name -> how its help spells the unit
 UNIT_SUFFIXES: dict[str, str] = {
     "nm-s-rad": "N m s/rad", "n-s-m": "N s/m", "m-s2": "m/s^2", "rad-s": "rad/s", "m-s": "m/s", "kgm2": "kg m^2",
-    "nm": "N m", "kg": "kg", "hz": "Hz", "deg": "deg", "rad": "rad", "m": "m", "n": "N", "s": "s",
+    "nm": "N m", "kg": "kg", "hz": "Hz", "deg": "deg", "rad": "rad", "pct": "%", "m": "m", "n": "N", "s": "s",
+    "v": "V",
 }
 #: a help text that states the default (or that there is none): "(default: 1)", "; default: none", "(required"
 DEFAULT_STATEMENT = re.compile(r"(^|\(|[;,]\s*)(default|required)\b", re.IGNORECASE)

@@ -71,7 +71,7 @@ class VehicleParams:
     noise_rate_rad_s: float = 0.0
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gravity_m_s2: float = GRAVITY_M_S2
-    prearm_delay_s: float = 0.5  # autopilot: not ready to arm for this long after boot (s); negative = never
+    prearm_delay_s: float = 0.0  # autopilot: not ready to arm for this long after boot (s); negative = never
     battery_drain_pct_per_min: float = 0.0  # autopilot: battery drain while armed, % per minute
     estimate_errors: float = 1.0  # px4 profile: scale of the EKF2-like estimate errors and IMU noise (0 = exact estimates)
     profile: str = "ideal"  # vehicle and autopilot model: "ideal" (the seed's) or "px4" (PX4 v1.14 + SIH)
@@ -168,10 +168,10 @@ _FLAGS = (
     ("--noise-rate-rad-s", "noise_rate_rad_s", "body-rate noise sigma, rad/s"),
     ("--wind-ned-m-s", "wind_ned_m_s", "wind N,E,D, m/s (acts through the linear drag)"),
     ("--gravity-m-s2", "gravity_m_s2", "gravity, m/s^2"),
-    ("--prearm-delay-s", "prearm_delay_s", "simulated seconds after boot until the pre-arm checks pass (SYS_STATUS "
+    ("--prearm-delay-s", "prearm_delay_s", "time after boot until the pre-arm checks pass, simulated s (SYS_STATUS "
      "PREARM_CHECK health; ARM is TEMPORARILY_REJECTED with a 'Preflight Fail' STATUSTEXT before); negative = never"),
-    ("--battery-drain-pct-per-min", "battery_drain_pct_per_min", "battery drain while armed, %% of the charge per "
-     "simulated minute (BATTERY_STATUS and SYS_STATUS; the voltage falls with it)"),
+    ("--battery-drain-pct-per-min", "battery_drain_pct_per_min", "battery drain while armed, %% per simulated minute "
+     "(BATTERY_STATUS and SYS_STATUS; the voltage falls with it)"),
     ("--estimate-errors", "estimate_errors", "--profile px4: scale factor of the estimator's errors (attitude and "
      "velocity biases, position wander) and IMU noise; 0 = the estimate is the true state"),
 )

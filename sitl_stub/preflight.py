@@ -19,7 +19,7 @@ FULL_MV, EMPTY_MV = 16200, 14000  # 4S pack, mV
 class Preflight:
     """Pre-arm delay (s, negative = never ready) and battery drain (% per armed minute)."""
 
-    prearm_delay_s: float = 0.5
+    prearm_delay_s: float = 0.0
     drain_pct_per_min: float = 0.0
     used_pct: float = 0.0
     _t_last_s: float = 0.0

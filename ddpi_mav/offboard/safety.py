@@ -125,16 +125,19 @@ class Watchdog:
                 "stale_vehicle_s": self.stale_vehicle_s, "max_latency_s": self.max_latency_s}
 
 
-#: PX4 modes only a pilot's RC switch selects (the companion never requests them)
+#: PX4 modes a pilot selects (RC switch, a ground station's mode button); the companion never requests them
 PILOT_MODES = frozenset({"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO", "RATTITUDE"})
+MAV_STATE_CRITICAL = 5  # PX4's HEARTBEAT system_status while a failsafe is active
 
 
-def check_mode(offboard_engaged: bool, mode: str | None, armed: bool | None) -> StopReason | None:
-    """Once OFFBOARD was seen: PILOT_TAKEOVER for a pilot's mode (:data:`PILOT_MODES`) while armed,
-    OFFBOARD_LEFT for any other mode or disarmed."""
+def check_mode(offboard_engaged: bool, mode: str | None, armed: bool | None,
+               system_status: int | None = None) -> StopReason | None:
+    """Once OFFBOARD was seen: PILOT_TAKEOVER for a pilot's mode (:data:`PILOT_MODES`) while armed and
+    no failsafe is active, OFFBOARD_LEFT for any other mode, a failsafe's switch (PX4's offboard-loss
+    failsafe selects POSCTL by default, ``COM_OBL_RC_ACT`` = 0; ``system_status`` CRITICAL) or disarmed."""
     if not offboard_engaged or (mode == "OFFBOARD" and armed is not False):
         return None
-    if mode in PILOT_MODES and armed is not False:
+    if mode in PILOT_MODES and armed is not False and system_status != MAV_STATE_CRITICAL:
         return StopReason.PILOT_TAKEOVER
     return StopReason.OFFBOARD_LEFT
 

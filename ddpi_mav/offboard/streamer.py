@@ -39,6 +39,8 @@ from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
 from ddpi_mav.samples import SetpointSample
 
+STATUSTEXT_WAIT_WALL_S = 0.3  # wall seconds to wait for the STATUSTEXT that explains a refused arm
+
 
 class Streamer:
     """One flight; build it and ``await streamer.run()``. See the module docstring."""
@@ -65,6 +67,7 @@ class Streamer:
         self._progress_next = 0.0
         self._progress_index = 0
         self.waiting = ""  # what the engage phase waits for (shown in the progress lines)
+        self._armed_early = False  # the last arm request after the ready timeout was accepted
 
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> FlightResult:
@@ -143,11 +146,12 @@ class Streamer:
             return reason, (f"heartbeat {v.heartbeat_age_s():.2f} s ago, telemetry {tel_age:.2f} s ago, "
                             f"state {lag:.3f} s behind the vehicle clock, last set-point applied "
                             f"{self.latency.latest_s:.3f} s after its state")
-        reason = check_mode(self.engaged, v.mode, v.armed)
+        reason = check_mode(self.engaged, v.mode, v.armed, v.heartbeat.system_status if v.heartbeat else None)
         if reason is StopReason.PILOT_TAKEOVER:
             return reason, f"the vehicle switched to {v.mode} (a pilot's mode), still armed"
         if reason is not None:
-            return reason, f"mode {v.mode or '?'}, armed {v.armed}"
+            failsafe = " (failsafe: system_status CRITICAL)" if v.heartbeat and v.heartbeat.system_status == 5 else ""
+            return reason, f"mode {v.mode or '?'}, armed {v.armed}{failsafe}"
         low = self.config.battery.check(*battery_reading(self._message("BATTERY_STATUS"), self._message("SYS_STATUS")))
         if low is not None:
             return StopReason.LOW_BATTERY, low
@@ -218,8 +222,7 @@ class Streamer:
         while not state.ready:
             waited_s = time.monotonic() - t0
             if waited_s > timeout_s:
-                self.waiting = ""
-                return StopReason.NOT_READY, not_ready_detail(state.waiting_for, self.vehicle.last_statustext, timeout_s)
+                return await self._last_arm_request(state.waiting_for, timeout_s)
             self.waiting = waiting_line(state.waiting_for, self.vehicle.last_statustext, waited_s, timeout_s)
             await asyncio.sleep(0.05)
             state = self._readiness()
@@ -227,8 +230,22 @@ class Streamer:
         self._event("ready", waited_wall_s=round(time.monotonic() - t0, 3))
         return None
 
+    async def _last_arm_request(self, waiting_for: str, timeout_s: float) -> tuple[StopReason, str] | None:
+        """After the timeout: one arm request, since PX4 names its failing checks ("Preflight Fail: ...")
+        only in answer to one; None if the vehicle arms after all, else NOT_READY with its text."""
+        self.waiting = ""
+        try:
+            await self.commander.arm()
+            self._armed_early = True
+            return None
+        except DdpiError:
+            await asyncio.sleep(STATUSTEXT_WAIT_WALL_S)  # the STATUSTEXT may follow the ACK
+        return StopReason.NOT_READY, not_ready_detail(waiting_for, self.vehicle.last_statustext, timeout_s)
+
     async def _arm(self) -> tuple[StopReason, str] | None:
         """Arm; an arm answered TEMPORARILY_REJECTED is retried ``ARM_RETRIES`` times, a second apart."""
+        if self._armed_early:
+            return None
         for attempt in range(ARM_RETRIES + 1):
             try:
                 await self.commander.arm()

@@ -111,6 +111,7 @@ def test_a_vehicle_never_ready_to_arm_is_not_ready_with_px4s_text(tmp_path):
             config=config, heartbeat_timeout_s=5.0, progress=progress.append), 40))
     assert result.stop_reason is StopReason.NOT_READY, result.detail
     assert "not ready to arm after 1.5 s" in result.detail and "PREARM_CHECK" in result.detail
+    assert result.detail.endswith(": Preflight Fail: ekf2 missing data")  # PX4's (the stub's) own reason
     assert "\n" not in result.detail and not result.engaged
     waiting = [p.waiting for p in progress if p.waiting]
     assert waiting and all(w.startswith("waiting for the pre-arm checks") for w in waiting)

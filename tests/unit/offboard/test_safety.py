@@ -63,6 +63,29 @@ def test_check_mode_only_after_offboard_was_seen():
     assert safety.check_mode(True, "OFFBOARD", False) is safety.StopReason.OFFBOARD_LEFT
 
 
+def test_a_pilots_mode_is_pilot_takeover_unless_a_failsafe_chose_it():
+    for mode in ("POSCTL", "ALTCTL", "MANUAL", "STABILIZED"):
+        assert safety.check_mode(True, mode, True, 4) is safety.StopReason.PILOT_TAKEOVER
+    assert safety.check_mode(True, "POSCTL", True, 5) is safety.StopReason.OFFBOARD_LEFT  # PX4's offboard-loss failsafe
+    assert safety.check_mode(True, "POSCTL", False, 3) is safety.StopReason.OFFBOARD_LEFT
+    assert safety.check_mode(True, "RTL", True, 4) is safety.StopReason.OFFBOARD_LEFT
+
+
+def test_battery_limits_from_battery_status_then_sys_status():
+    class Msg:
+        def __init__(self, **kw):
+            self.__dict__.update(kw)
+
+    limits = safety.BatteryLimits(min_remaining_pct=15.0, min_voltage_v=14.5)
+    reading = safety.battery_reading(Msg(battery_remaining=-1), Msg(battery_remaining=12, voltage_battery=15000))
+    assert reading == (12.0, 15.0) and "12 % remaining, below 15 %" in limits.check(*reading)
+    assert limits.check(*safety.battery_reading(None, Msg(battery_remaining=-1, voltage_battery=14000))).endswith("below 14.5 V")
+    assert limits.check(*safety.battery_reading(None, Msg(battery_remaining=-1, voltage_battery=0xFFFF))) is None
+    assert safety.BatteryLimits(0.0).check(3.0, None) is None  # 0 = off
+    with pytest.raises(ConfigError):
+        safety.BatteryLimits(min_remaining_pct=100.0)
+
+
 def test_geofence_box():
     fence = safety.Geofence.around([[0, 0, 0], [2, -1, -10]], margin_m=1.0)
     assert fence.min_ned_m == (-1.0, -2.0, -11.0) and fence.max_ned_m == (3.0, 1.0, 1.0)

@@ -87,7 +87,7 @@ def test_profile_composes_with_other_flags_and_toml(tmp_path):
 
 
 def hovering(seed: int = 0, seconds: float = 8.0, **vehicle) -> Engine:
-    e = Engine(VehicleParams.for_profile("px4").replace(**vehicle), seed=seed)
+    e = Engine(VehicleParams.for_profile("px4").replace(**{"prearm_delay_s": 0.0, **vehicle}), seed=seed)  # arms at t = 0
     e.autopilot.arm(0.0)
     e.autopilot.takeoff(math.nan, 0.0, 0.0)
     for _ in range(int(seconds / e.dt_s)):

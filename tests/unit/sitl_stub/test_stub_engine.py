@@ -10,6 +10,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from sitl_stub.engine import Engine
 from sitl_stub.params import VehicleParams
 
+READY_AT_BOOT = VehicleParams(prearm_delay_s=0.0)  # these tests arm at t = 0
+
 
 class Peer:
     def __init__(self, engine: Engine):
@@ -45,7 +47,7 @@ def of(msgs, mtype):
 
 
 def test_acks_go_to_the_sender_unknown_is_unsupported_and_foreign_targets_are_ignored():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.cmd(31000)
     peer.cmd(400, 1, target=(0, 1))  # target_system 0 is not us (PX4 ignores it)
@@ -58,7 +60,7 @@ def test_acks_go_to_the_sender_unknown_is_unsupported_and_foreign_targets_are_ig
 
 
 def test_message_interval_up_to_the_physics_rate_with_stamps_on_the_grid():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.cmd(511, 30, 4000)  # ATTITUDE 250 Hz
     peer.cmd(511, 32, 100)  # 10 kHz asked: floored at the 500 Hz physics rate
@@ -77,7 +79,7 @@ def test_message_interval_up_to_the_physics_rate_with_stamps_on_the_grid():
 
 
 def test_telemetry_carries_the_time_and_state_of_its_step():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.cmd(400, 1)
     peer.cmd(22)
@@ -92,7 +94,7 @@ def test_telemetry_carries_the_time_and_state_of_its_step():
 
 
 def test_echo_carries_the_step_at_which_the_setpoint_took_effect():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.cmd(511, 83, 1000)
     peer.cmd(400, 1)
@@ -110,7 +112,7 @@ def test_echo_carries_the_step_at_which_the_setpoint_took_effect():
 
 
 def test_mavlink1_frames_params_timesync_ping_and_set_mode():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.send(peer.mav.param_request_read_encode(1, 1, b"MPC_THR_HOVER", -1), v1=True)
     peer.send(peer.mav.param_set_encode(1, 1, b"MIS_TAKEOFF_ALT", 4.0, 9))
@@ -132,7 +134,7 @@ def test_mavlink1_frames_params_timesync_ping_and_set_mode():
 
 
 def test_position_targets_fly_there_and_bad_frames_are_refused():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     target = lambda frame=1, mask=0b110111111000: peer.send(peer.mav.set_position_target_local_ned_encode(  # noqa: E731
         0, 1, 1, frame, mask, 3.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, math.nan, math.nan))

@@ -9,7 +9,7 @@ import pytest
 
 from sitl_stub import quat
 from sitl_stub.engine import Engine
-from tests.unit.sitl_stub.test_stub_engine import Peer, of
+from tests.unit.sitl_stub.test_stub_engine import READY_AT_BOOT, Peer, of
 
 POS_ONLY = 0b110111111000  # x, y, z used
 VEL_YAWRATE = 0b010111000111  # vx, vy, vz and yaw rate used (MAVSDK set_velocity_body / set_velocity_ned + rate)
@@ -44,7 +44,7 @@ def _fly(peer: Peer, seconds: float, send=None, hz: float = 10.0) -> list:
 @pytest.fixture
 def hovering():
     """Armed and holding 2.5 m above home (HOLD)."""
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     peer.cmd(400, 1)
     peer.cmd(22)
@@ -73,7 +73,7 @@ def test_body_ned_positions_are_ignored_so_a_position_only_setpoint_is_invalid_a
 
 @pytest.mark.parametrize("frame", [7, 9, 3])
 def test_offset_frames_are_unsupported_as_in_px4_1_14(frame):
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     _target(peer, frame, VEL_YAWRATE, v=(1.0, 0.0, 0.0))
     texts = _texts(peer.out())
@@ -117,7 +117,7 @@ def _global(peer: Peer, frame: int, mask: int, alt: float):
 
 
 def test_global_int_takes_px4s_int_frames_only_and_a_partial_position_is_no_position():
-    e = Engine()
+    e = Engine(READY_AT_BOOT)
     peer = Peer(e)
     for frame in (0, 3, 10):  # GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT: the non-INT frames are refused
         _global(peer, frame, POS_ONLY, 2.0)
