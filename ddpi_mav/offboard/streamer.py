@@ -209,8 +209,9 @@ class Streamer:
         return None
 
     def _readiness(self) -> Readiness:
-        v = self.vehicle
-        return readiness(self._message("SYS_STATUS"), v.heartbeat.system_status if v.heartbeat else None, v.armed)
+        v, heartbeat = self.vehicle, self._message("HEARTBEAT")
+        return readiness(self._message("SYS_STATUS"), v.heartbeat.system_status if v.heartbeat else None, v.armed,
+                         getattr(heartbeat, "autopilot", None))
 
     async def _wait_ready(self) -> tuple[StopReason, str] | None:
         """Wait (``ready_timeout_wall_s``) for the vehicle to report ready to arm; NOT_READY after it."""

@@ -18,6 +18,14 @@ def test_the_prearm_bit_decides_when_the_vehicle_sends_it():
     assert readiness(sys_status(PREARM_CHECK_BIT, 0), 4, True).ready  # already armed
 
 
+def test_px4_reports_the_bit_in_health_only():
+    """PX4 v1.14 SITL as measured: PREARM_CHECK never in ``present``, in ``health`` once ready."""
+    assert not readiness(sys_status(0x0220000D, 0x2220003F), 3, False, autopilot=12).ready
+    assert readiness(sys_status(0x0220000D, 0x3220003F), 3, False, autopilot=12).ready
+    assert not readiness(None, 3, False, autopilot=12).ready  # PX4: wait for its SYS_STATUS
+    assert readiness(sys_status(0x0220000D, 0x2220003F), 3, False, autopilot=3).ready  # not PX4: STANDBY
+
+
 def test_without_the_bit_heartbeat_standby_is_ready():
     assert readiness(sys_status(1, 1), 3, False).ready
     assert readiness(None, 3, False).ready
