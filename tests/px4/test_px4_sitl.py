@@ -1,7 +1,7 @@
 """The real-PX4 tier: PX4 v1.14 SITL (SIH, default airframe) driven through the real ``ddpi-mav`` CLI.
 
-One PX4 serves the module (the torque refusal on the ground, then collect -> train -> fly); the ARM test boots
-its own, one that is not ready to arm for its first ~40 s.
+One PX4 serves the module (the torque refusal on the ground, then collect -> train -> fly); the ready-to-arm
+test boots its own, one that is not ready to arm for its first ~40 s.
 Figures are the ``ddpi-mav report`` ones: RMS of |p - p_ref| on the vehicle clock after 5 s of tracking.
 """
 
@@ -22,10 +22,9 @@ pytestmark = pytest.mark.timeout(900)
 ROOT = Path(__file__).resolve().parents[2]
 COLLECT_S = 60.0  # collect's default: the length PX4_MEASURED.md trained on (0.108 m learned vs 0.561 m PD)
 FLY_S = 20.0  # 15 s of spiral (1.2 turns) after the 5 s settle time
-#: today's stop on an ARM sent before PX4's pre-arm checks pass (another issue makes the companion wait)
 #: PX4 marks its GPS healthy (and passes its pre-arm checks) only after this long (default 10 s: ready at ~8 s)
 GPS_HEALTH_WAIT = {"EKF2_REQ_GPS_H": 40}
-ARM_REFUSED = "ddpi-mav collect: error: flight stopped early: ARM_REJECTED: arming rejected by the vehicle: TEMPORARILY_REJECTED"
+NOT_READY = "ddpi-mav collect: error: flight stopped early: NOT_READY: not ready to arm after 3 s"
 
 
 def ddpi_mav(*args: str | Path, timeout_s: float = 600.0) -> subprocess.CompletedProcess:
@@ -48,20 +47,25 @@ def events(log: Path) -> list[str]:
     return [str(e) for e in read_flight_log(log).topic("/ddpi/event")["event"]]
 
 
-def test_arm_before_px4_is_ready_is_a_one_line_arm_rejected(px4_sitl, tmp_path):
-    """A fresh PX4 still waiting for GPS health (EKF2_REQ_GPS_H, as a real vehicle waits for a fix): without it
-    the race is lost as often as won, PX4 passing its pre-arm checks ~1 s after its MAVLink link comes up."""
-    log = tmp_path / "early.mcap"
+def test_collect_before_px4_is_ready_waits_then_flies_or_stops_not_ready(px4_sitl, tmp_path):
+    """A fresh PX4 still waiting for GPS health (EKF2_REQ_GPS_H, as a real vehicle waits for a fix): with a 3 s
+    ready timeout collect stops NOT_READY in one line (exit 1, nothing armed); with the default (60 s) it waits
+    for PX4's SYS_STATUS PREARM_CHECK bit, then arms once and flies."""
+    early, waited = tmp_path / "early.mcap", tmp_path / "waited.mcap"
     with px4_process(px4_sitl, worker_instances(), tmp_path, speed=SPEED, params=GPS_HEALTH_WAIT) as px4:
-        done = flight("collect", px4, "--inner", "autopilot", "-o", log)
+        refused = flight("collect", px4, "--inner", "autopilot", "--ready-timeout-s", 3, "-o", early)
         ready_before = ARMABLE in px4.console()
-    out, err = done.stdout, done.stderr
-    assert not ready_before, f"PX4 passed its pre-arm checks before the ARM was refused: {err}"
-    assert done.returncode == 1, err
-    assert last_line(err) == ARM_REFUSED and "Traceback" not in err, err
-    assert "stop: ARM_REJECTED" in out
-    names = events(log)
-    assert "armed" not in names and "engage" in names and names[-1] == "stop"
+        done = flight("collect", px4, "--inner", "autopilot", "--duration-s", 5, "-o", waited)
+    assert not ready_before, f"PX4 passed its pre-arm checks within the 3 s: {refused.stderr}"
+    assert refused.returncode == 1, refused.stderr
+    assert last_line(refused.stderr).startswith(NOT_READY) and "Traceback" not in refused.stderr, refused.stderr
+    assert "stop: NOT_READY" in refused.stdout and "ARM_REJECTED" not in refused.stdout + refused.stderr
+    names = events(early)
+    assert "armed" not in names and "waiting_ready" in names and names[-1] == "stop"
+    assert done.returncode == 0, done.stderr
+    assert "stop: DURATION_ELAPSED" in done.stdout and "ARM_REJECTED" not in done.stdout
+    names = events(waited)
+    assert names.index("waiting_ready") < names.index("ready") < names.index("armed") < names.index("offboard")
 
 
 def test_offboard_on_the_torque_path_is_refused_and_the_vehicle_disarmed(px4, tmp_path):
