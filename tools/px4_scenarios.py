@@ -38,6 +38,7 @@ class Driver:
     def hover_at(self, altitude_m: float = 2.5, settle_s: float = 3.0) -> None:
         """Arm, take off to ``altitude_m`` and hold for ``settle_s`` (the autopilot's own modes)."""
         ap, e = self.engine.autopilot, self.engine
+        ap.preflight.prearm_delay_s = 0.0  # arms at once: the pre-arm checks pass at boot (the px4 profile waits 5 s)
         ap.arm(e.t_s)
         e.params.set("MIS_TAKEOFF_ALT", altitude_m)
         ap.takeoff(math.nan, 0.0, e.t_s)
