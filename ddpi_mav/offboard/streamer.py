@@ -26,20 +26,17 @@ from typing import Any
 
 import numpy as np
 
-from ddpi_mav.errors import DdpiError, LinkError, TemporarilyRejectedError
+from ddpi_mav.errors import DdpiError, LinkError
 from ddpi_mav.link.vehicle import TelemetryTimeout
 from ddpi_mav.offboard.control import CascadeController, VehicleState, echo_values, setpoint_from
 from ddpi_mav.offboard.plan import FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time
-from ddpi_mav.offboard.readiness import (ARM_RETRIES, ARM_RETRY_WALL_S, Readiness, not_ready_detail, preflight_text,
-                                         readiness, waiting_line)
+from ddpi_mav.offboard.arming import Arming
 from ddpi_mav.offboard.safety import StopReason, battery_reading, check_mode
 from ddpi_mav.offboard.step_log import write_step
 from ddpi_mav.offboard.stopping import disarm_if_grounded, request_stop
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
 from ddpi_mav.quad.reference import Hover, ReferencePoint
 from ddpi_mav.samples import SetpointSample
-
-STATUSTEXT_WAIT_WALL_S = 0.3  # wall seconds to wait for the STATUSTEXT that explains a refused arm
 
 
 class Streamer:
@@ -66,8 +63,7 @@ class Streamer:
         self._errors: list[tuple[float, float]] = []
         self._progress_next = 0.0
         self._progress_index = 0
-        self.waiting = ""  # what the engage phase waits for (shown in the progress lines)
-        self._armed_early = False  # the last arm request after the ready timeout was accepted
+        self._arming = Arming(vehicle, commander, config.ready_timeout_wall_s, self._event)
 
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> FlightResult:
@@ -202,7 +198,7 @@ class Streamer:
     async def _engage(self) -> tuple[StopReason, str] | None:
         """Wait until ready to arm, arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
         self._armed_before = self.vehicle.armed
-        failure = await self._wait_ready() or await self._arm()
+        failure = await self._arming.run()
         if failure is not None:
             return failure
         self.armed_here = not self._armed_before
@@ -217,62 +213,6 @@ class Streamer:
                 return StopReason.OFFBOARD_REJECTED, f"OFFBOARD accepted but the vehicle stays in {self.vehicle.mode}"
             await asyncio.sleep(0.01)
         self._event("offboard")
-        return None
-
-    def _readiness(self) -> Readiness:
-        v, heartbeat = self.vehicle, self._message("HEARTBEAT")
-        return readiness(self._message("SYS_STATUS"), v.heartbeat.system_status if v.heartbeat else None, v.armed,
-                         getattr(heartbeat, "autopilot", None))
-
-    async def _wait_ready(self) -> tuple[StopReason, str] | None:
-        """Wait (``ready_timeout_wall_s``) for the vehicle to report ready to arm; NOT_READY after it."""
-        timeout_s, t0 = self.config.ready_timeout_wall_s, time.monotonic()
-        state = self._readiness()
-        if state.ready:
-            return None
-        self._event("waiting_ready", waiting_for=state.waiting_for)
-        while not state.ready:
-            waited_s = time.monotonic() - t0
-            if waited_s > timeout_s:
-                return await self._last_arm_request(state.waiting_for, timeout_s)
-            self.waiting = waiting_line(state.waiting_for, self.vehicle.last_statustext, waited_s, timeout_s)
-            await asyncio.sleep(0.05)
-            state = self._readiness()
-        self.waiting = ""
-        self._event("ready", waited_wall_s=round(time.monotonic() - t0, 3))
-        return None
-
-    async def _last_arm_request(self, waiting_for: str, timeout_s: float) -> tuple[StopReason, str] | None:
-        """After the timeout: one arm request, since PX4 names its failing checks ("Preflight Fail: ...")
-        only in answer to one; None if the vehicle arms after all, else NOT_READY with its text."""
-        self.waiting = ""
-        try:
-            await self.commander.arm()
-            self._armed_early = True
-            return None
-        except DdpiError:
-            await asyncio.sleep(STATUSTEXT_WAIT_WALL_S)  # the STATUSTEXT may follow the ACK
-        return StopReason.NOT_READY, not_ready_detail(waiting_for, self.vehicle.last_statustext, timeout_s)
-
-    async def _arm(self) -> tuple[StopReason, str] | None:
-        """Arm; an arm answered TEMPORARILY_REJECTED is retried ``ARM_RETRIES`` times, a second apart."""
-        if self._armed_early:
-            return None
-        for attempt in range(ARM_RETRIES + 1):
-            try:
-                await self.commander.arm()
-                self.waiting = ""
-                return None
-            except TemporarilyRejectedError as error:
-                said = preflight_text(self.vehicle.last_statustext)
-                detail = f"{error}" + (f" ({said})" if said and said not in str(error) else "")
-                if attempt == ARM_RETRIES:
-                    self.waiting = ""
-                    return StopReason.ARM_REJECTED, f"{detail}, {ARM_RETRIES} retries"
-                self.waiting = f"arming temporarily rejected, retry {attempt + 1} of {ARM_RETRIES}: {detail}"
-                await asyncio.sleep(ARM_RETRY_WALL_S)
-            except DdpiError as error:
-                return StopReason.ARM_REJECTED, str(error)
         return None
 
     # -- one step ----------------------------------------------------------------------------------
@@ -313,7 +253,7 @@ class Streamer:
         self.on_progress(Progress(
             self.phase, max(0.0, t_s - self._t_phase0), float(errors[-1]) if errors.size else math.nan,
             float(np.sqrt(np.mean(errors**2))) if errors.size else math.nan,
-            (len(window) - 1) / span if span > 0 else math.nan, self.waiting))
+            (len(window) - 1) / span if span > 0 else math.nan, self._arming.waiting))
         self._progress_next, self._progress_index = now + self.config.progress_period_wall_s, len(self.stats) - 1
 
     async def _resend(self) -> None:
