@@ -30,7 +30,8 @@ from ddpi_mav.errors import DdpiError, LinkError
 from ddpi_mav.link.vehicle import TelemetryTimeout
 from ddpi_mav.offboard.control import CascadeController, VehicleState, echo_values, setpoint_from
 from ddpi_mav.offboard.plan import FlightPlan, FlightResult, Progress, StreamConfig, newest_stream_time
-from ddpi_mav.offboard.safety import StopReason, check_mode
+from ddpi_mav.offboard.arming import Arming
+from ddpi_mav.offboard.safety import StopReason, battery_reading, check_mode
 from ddpi_mav.offboard.step_log import write_step
 from ddpi_mav.offboard.stopping import disarm_if_grounded, request_stop
 from ddpi_mav.offboard.timing import EchoLatency, LoopStats, TickSchedule
@@ -62,6 +63,7 @@ class Streamer:
         self._errors: list[tuple[float, float]] = []
         self._progress_next = 0.0
         self._progress_index = 0
+        self._arming = Arming(vehicle, commander, config.ready_timeout_wall_s, self._event)
 
     # -- the loop ----------------------------------------------------------------------------------
     async def run(self) -> FlightResult:
@@ -151,9 +153,15 @@ class Streamer:
             return reason, (f"heartbeat {v.heartbeat_age_s():.2f} s ago, telemetry {tel_age:.2f} s ago, "
                             f"state {lag:.3f} s behind the vehicle clock, last set-point applied "
                             f"{self.latency.latest_s:.3f} s after its state")
-        reason = check_mode(self.engaged, v.mode, v.armed)
+        reason = check_mode(self.engaged, v.mode, v.armed, v.heartbeat.system_status if v.heartbeat else None)
+        if reason is StopReason.PILOT_TAKEOVER:
+            return reason, f"the vehicle switched to {v.mode} (a pilot's mode), still armed"
         if reason is not None:
-            return reason, f"mode {v.mode or '?'}, armed {v.armed}"
+            failsafe = " (failsafe: system_status CRITICAL)" if v.heartbeat and v.heartbeat.system_status == 5 else ""
+            return reason, f"mode {v.mode or '?'}, armed {v.armed}{failsafe}"
+        low = self.config.battery.check(*battery_reading(self._message("BATTERY_STATUS"), self._message("SYS_STATUS")))
+        if low is not None:
+            return StopReason.LOW_BATTERY, low
         if self.engaged and not self.plan.geofence.contains(v.position.p_ned_m):
             p = ", ".join(f"{x:.2f}" for x in v.position.p_ned_m)
             return StopReason.GEOFENCE, f"position [{p}] m outside {self.plan.geofence.describe()}"
@@ -162,6 +170,10 @@ class Streamer:
             if failure is not None:
                 return failure
         return None
+
+    def _message(self, name: str) -> Any | None:
+        latest = self.vehicle.latest(name)
+        return latest[0] if latest is not None else None
 
     def _advance_phase(self, t_s: float) -> tuple[StopReason, str] | None:
         """Phase changes at vehicle time ``t_s``; DURATION_ELAPSED when tracking is over."""
@@ -184,12 +196,11 @@ class Streamer:
         self._event(phase, t_boot_s=t_s)
 
     async def _engage(self) -> tuple[StopReason, str] | None:
-        """Arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
+        """Wait until ready to arm, arm, request OFFBOARD, wait for the heartbeat to show it; None on success."""
         self._armed_before = self.vehicle.armed
-        try:
-            await self.commander.arm()
-        except DdpiError as error:
-            return StopReason.ARM_REJECTED, str(error)
+        failure = await self._arming.run()
+        if failure is not None:
+            return failure
         self.armed_here = not self._armed_before
         self._event("armed")
         try:
@@ -242,7 +253,7 @@ class Streamer:
         self.on_progress(Progress(
             self.phase, max(0.0, t_s - self._t_phase0), float(errors[-1]) if errors.size else math.nan,
             float(np.sqrt(np.mean(errors**2))) if errors.size else math.nan,
-            (len(window) - 1) / span if span > 0 else math.nan))
+            (len(window) - 1) / span if span > 0 else math.nan, self._arming.waiting))
         self._progress_next, self._progress_index = now + self.config.progress_period_wall_s, len(self.stats) - 1
 
     async def _resend(self) -> None:
