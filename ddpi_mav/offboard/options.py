@@ -142,8 +142,8 @@ def add_flight_arguments(parser: argparse.ArgumentParser, default_duration_s: fl
     s.add_argument("--link-loss-s", type=positive, default=1.5, metavar="S",
                    help="no heartbeat for this long stops the flight (LINK_LOST), s")
     s.add_argument("--ready-timeout-s", type=positive, default=60.0, metavar="S",
-                   help="wait up to this long, wall s, for the vehicle to report ready to arm (PX4's pre-arm "
-                   "checks), then stop with NOT_READY (default: 60)")
+                   help="wait up to this long, wall s, for the vehicle to report ready to arm (its first position "
+                   "estimate, then PX4's pre-arm checks), then stop with NOT_READY (default: 60)")
     s.add_argument("--min-battery-pct", type=battery_pct, default=15.0, metavar="PCT",
                    help="stop with LOW_BATTERY below this remaining charge, %% (0 = off) (default: 15)")
     s.add_argument("--min-battery-v", type=non_negative, default=0.0, metavar="V",

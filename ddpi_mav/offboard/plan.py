@@ -185,11 +185,15 @@ async def plan_flight(vehicle: Any, reference: Reference, duration_s: float, con
     vehicle ignores them (disarmed, not in OFFBOARD).
     """
     start = time.monotonic()
-    deadline = start + config.first_state_timeout_wall_s
+    # an autopilot that beats but sends no attitude or position yet is still starting its estimator (PX4 in its
+    # first seconds, before EKF2 has a position): part of getting ready, so it gets the ready timeout too
+    wait_s = max(config.first_state_timeout_wall_s, config.ready_timeout_wall_s)
     while vehicle.attitude is None or vehicle.position is None:
-        if time.monotonic() > deadline:
-            raise FlightError(f"no ATTITUDE and LOCAL_POSITION_NED from the vehicle within "
-                              f"{config.first_state_timeout_wall_s:g} s; nothing was armed")
+        if time.monotonic() - start > wait_s:
+            missing = " and ".join(name for name, value in (("ATTITUDE", vehicle.attitude),
+                                                            ("LOCAL_POSITION_NED", vehicle.position)) if value is None)
+            raise FlightError(f"no {missing} from the vehicle within {wait_s:g} s (its estimator is not running or "
+                              "has no position yet: not ready); nothing was armed")
         if commander is not None and time.monotonic() - start > 0.3:
             await commander.send_setpoint(idle_setpoint(config.inner))
         await asyncio.sleep(0.1)

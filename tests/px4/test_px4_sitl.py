@@ -24,7 +24,10 @@ COLLECT_S = 60.0  # collect's default: the length PX4_MEASURED.md trained on (0.
 FLY_S = 20.0  # 15 s of spiral (1.2 turns) after the 5 s settle time
 #: PX4 marks its GPS healthy (and passes its pre-arm checks) only after this long (default 10 s: ready at ~8 s)
 GPS_HEALTH_WAIT = {"EKF2_REQ_GPS_H": 40}
-NOT_READY = "ddpi-mav collect: error: flight stopped early: NOT_READY: not ready to arm after 3 s"
+#: long enough for PX4 to publish its first position (the wait before it gets the ready timeout too), far
+#: shorter than the 40 s of GPS health that GPS_HEALTH_WAIT asks for before PX4 passes its pre-arm checks
+READY_TIMEOUT_S = 15
+NOT_READY = f"ddpi-mav collect: error: flight stopped early: NOT_READY: not ready to arm after {READY_TIMEOUT_S} s"
 
 
 def ddpi_mav(*args: str | Path, timeout_s: float = 600.0) -> subprocess.CompletedProcess:
@@ -48,15 +51,15 @@ def events(log: Path) -> list[str]:
 
 
 def test_collect_before_px4_is_ready_waits_then_flies_or_stops_not_ready(px4_sitl, tmp_path):
-    """A fresh PX4 still waiting for GPS health (EKF2_REQ_GPS_H, as a real vehicle waits for a fix): with a 3 s
+    """A fresh PX4 still waiting for GPS health (EKF2_REQ_GPS_H, as a real vehicle waits for a fix): with a 15 s
     ready timeout collect stops NOT_READY in one line (exit 1, nothing armed); with the default (60 s) it waits
     for PX4's SYS_STATUS PREARM_CHECK bit, then arms once and flies."""
     early, waited = tmp_path / "early.mcap", tmp_path / "waited.mcap"
     with px4_process(px4_sitl, worker_instances(), tmp_path, speed=SPEED, params=GPS_HEALTH_WAIT) as px4:
-        refused = flight("collect", px4, "--inner", "autopilot", "--ready-timeout-s", 3, "-o", early)
+        refused = flight("collect", px4, "--inner", "autopilot", "--ready-timeout-s", READY_TIMEOUT_S, "-o", early)
         ready_before = ARMABLE in px4.console()
         done = flight("collect", px4, "--inner", "autopilot", "--duration-s", 5, "-o", waited)
-    assert not ready_before, f"PX4 passed its pre-arm checks within the 3 s: {refused.stderr}"
+    assert not ready_before, f"PX4 passed its pre-arm checks within {READY_TIMEOUT_S} s: {refused.stderr}"
     assert refused.returncode == 1, refused.stderr
     assert last_line(refused.stderr).startswith(NOT_READY) and "Traceback" not in refused.stderr, refused.stderr
     assert "stop: NOT_READY" in refused.stdout and "ARM_REJECTED" not in refused.stdout + refused.stderr
