@@ -20,3 +20,8 @@ def worker_instances() -> range:
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     index = int(worker[2:]) if worker[2:].isdigit() else 0
     return range(INSTANCE_BASE + index, INSTANCE_BASE + index + 32)
+
+#: PX4's offboard-loss timeout as on a real vehicle (1 s, PX4's default): its SITL start-up script halves it to
+#: 0.5 s of simulated time, and a 2-core machine running the rest of the suite beside PX4 stalled the companion's
+#: stream that long in 1 of 4 whole-suite runs (PX4's failsafe then switched to POSCTL: OFFBOARD_LEFT)
+PARAMS = {"COM_OF_LOSS_T": 1.0}

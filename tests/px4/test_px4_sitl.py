@@ -15,7 +15,7 @@ import pytest
 
 from ddpi_mav.flightlog import read_flight_log
 from ddpi_mav.report.metrics import flight_metrics
-from px4_tier import SPEED, worker_instances
+from px4_tier import PARAMS, SPEED, worker_instances
 from tools.px4_sitl import ARMABLE, LINK_LOSS_S, px4_process
 
 pytestmark = pytest.mark.timeout(900)
@@ -55,7 +55,7 @@ def test_collect_before_px4_is_ready_waits_then_flies_or_stops_not_ready(px4_sit
     ready timeout collect stops NOT_READY in one line (exit 1, nothing armed); with the default (60 s) it waits
     for PX4's SYS_STATUS PREARM_CHECK bit, then arms once and flies."""
     early, waited = tmp_path / "early.mcap", tmp_path / "waited.mcap"
-    with px4_process(px4_sitl, worker_instances(), tmp_path, speed=SPEED, params=GPS_HEALTH_WAIT) as px4:
+    with px4_process(px4_sitl, worker_instances(), tmp_path, speed=SPEED, params={**PARAMS, **GPS_HEALTH_WAIT}) as px4:
         refused = flight("collect", px4, "--inner", "autopilot", "--ready-timeout-s", READY_TIMEOUT_S, "-o", early)
         ready_before = ARMABLE in px4.console()
         done = flight("collect", px4, "--inner", "autopilot", "--duration-s", 5, "-o", waited)
